@@ -1,0 +1,70 @@
+"""Command-line entry point: ``postproc COMMAND ...``.
+
+Thin by design: argument handling and files only. Each command lives in
+``postproc/commands/<name>.py`` and exposes ``register(subparsers)``, which adds
+its parser and sets ``func(args) -> int`` (the exit code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+from collections.abc import Sequence
+
+from postproc.errors import EXIT_INPUT, EXIT_INTERNAL, PostprocError
+
+COMMANDS = ("parse", "robots", "fk", "ik", "convert", "check")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # usage errors exit 2, as argparse does, with our prefix
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_INPUT, f"postproc: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="postproc", description="CAM post-processing for industrial robots.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"postproc.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"postproc.commands.{name}":
+                continue  # a command not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except PostprocError as exc:
+        print(exc.render(), file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("postproc: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # noqa: BLE001 - the last line of defence is a message, not a traceback
+        if args.debug:
+            traceback.print_exc()
+        print(
+            f"postproc: internal error: {type(exc).__name__}: {exc}\n"
+            "This is a bug in postproc. Please report it with the input files and the command line"
+            " (rerun with --debug for a traceback).",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

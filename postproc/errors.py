@@ -1,0 +1,71 @@
+"""Typed errors of every stage; the CLI renders them and maps them to exit codes.
+
+Exit codes (all commands): 0 clean, 1 findings, 2 malformed input or usage,
+3 internal error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+EXIT_OK = 0
+EXIT_FINDINGS = 1
+EXIT_INPUT = 2
+EXIT_INTERNAL = 3
+
+
+@dataclass(frozen=True)
+class Span:
+    """A place in a source file: 1-based line and column, with the line's text."""
+
+    file: str
+    line: int
+    column: int
+    source_line: str = ""
+
+    def render(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+
+class PostprocError(Exception):
+    """Base of every error the user should see as a message, not a traceback."""
+
+    exit_code = EXIT_INTERNAL
+
+    def __init__(self, message: str, span: Span | None = None):
+        super().__init__(message)
+        self.message = message
+        self.span = span
+
+    def render(self) -> str:
+        """``FILE:LINE:COL: error: message``, the source line and a caret."""
+        if self.span is None:
+            return f"error: {self.message}"
+        head = f"{self.span.render()}: error: {self.message}"
+        if not self.span.source_line:
+            return head
+        text = self.span.source_line.rstrip("\r\n")
+        # Tabs keep their width under the caret so it lines up in a terminal.
+        pad = "".join("\t" if ch == "\t" else " " for ch in text[: max(self.span.column - 1, 0)])
+        return f"{head}\n    {text}\n    {pad}^"
+
+
+class InputError(PostprocError):
+    """Malformed input or usage: parse errors, unknown robot, missing frames (exit 2)."""
+
+    exit_code = EXIT_INPUT
+
+
+class KRLSyntaxError(InputError):
+    """A KRL file that does not parse."""
+
+
+class RobotFileError(InputError):
+    """A robot definition file that is invalid."""
+
+
+class FindingsError(PostprocError):
+    """The input is well formed but the job found problems: unreachable points,
+    limit violations, flips (exit 1)."""
+
+    exit_code = EXIT_FINDINGS
