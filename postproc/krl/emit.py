@@ -1,0 +1,166 @@
+"""Program -> KRL text, changing only what must change.
+
+An unmodified Program emits its source unchanged. Changes are ``Edit``s: a char
+range of the source and its new text. Numbers are formatted deterministically:
+millimetres and degrees with 4 decimals (KRL's REAL is 32-bit: more digits mean
+nothing to the controller), S and T in the form the file used (``'B010'`` or 2).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from postproc.krl.fastpath import SLOT_OF
+from postproc.krl.ir import (
+    MASK_AXIS,
+    MASK_S,
+    MASK_T,
+    Aggregate,
+    BitString,
+    Program,
+)
+from postproc.krl.source import encode
+
+DECIMALS = 4
+
+
+@dataclass(frozen=True, order=True)
+class Edit:
+    """Replace source chars [start, end) by ``text``."""
+
+    start: int
+    end: int
+    text: str
+
+
+def format_number(value: float, decimals: int = DECIMALS) -> str:
+    """``24.095`` -> ``'24.0950'``; never ``-0.0000``."""
+    text = f"{value:.{decimals}f}"
+    if text.startswith("-") and float(text) == 0.0:
+        text = text[1:]
+    return text
+
+
+def format_numbers(values: np.ndarray, decimals: int = DECIMALS) -> list[str]:
+    """Vectorised ``format_number`` over an array (any shape, flattened in C order)."""
+    flat = np.round(np.asarray(values, dtype=np.float64).ravel(), decimals)
+    flat = np.where(flat == 0.0, 0.0, flat)  # -0.0 -> 0.0
+    fmt = f"{{:.{decimals}f}}"
+    return [fmt.format(v) for v in flat.tolist()]
+
+
+def format_status(value: int, binary: bool, width: int = 3) -> str:
+    """S or T as the file wrote it: ``'B010'`` (at least ``width`` bits) or ``2``."""
+    if binary:
+        return "'B" + format(int(value), "b").zfill(width) + "'"
+    return str(int(value))
+
+
+def apply_edits(text: str, edits: list[Edit]) -> str:
+    """The text with every edit applied; edits must not overlap."""
+    if not edits:
+        return text
+    ordered = sorted(edits)
+    out: list[str] = []
+    pos = 0
+    for e in ordered:
+        if e.start < pos:
+            raise ValueError(f"overlapping edits at char {e.start}")
+        out.append(text[pos : e.start])
+        out.append(e.text)
+        pos = e.end
+    out.append(text[pos:])
+    return "".join(out)
+
+
+def emit_text(program: Program, edits: list[Edit] | None = None) -> str:
+    return apply_edits(program.text, edits or [])
+
+
+def emit_bytes(program: Program, edits: list[Edit] | None = None) -> bytes:
+    """The file's bytes: the source's encoding, line endings and every untouched byte kept."""
+    return encode(emit_text(program, edits), program.encoding)
+
+
+_BODY_FIELD = re.compile(r"([A-Za-z][A-Za-z0-9]*)[ \t]+([+-]?[0-9.]+(?:[eE][+-]?\d+)?|'[Bb][01]+')")
+
+
+def row_target_edits(
+    program: Program,
+    rows: np.ndarray,
+    values: np.ndarray,
+    status: np.ndarray | None = None,
+    turn: np.ndarray | None = None,
+) -> list[Edit]:
+    """Edits that write new target values into MotionTable rows.
+
+    ``values`` (len(rows), 12) in the table's slot order (mm, degrees); NaN keeps a
+    field as written. Only the numbers change; names, blanks, commas stay. S/T are
+    rewritten where given (>= 0) and the row already had them.
+    """
+    table = program.motions
+    text = program.text
+    rows = np.asarray(rows, dtype=np.int64)
+    formatted = format_numbers(values)
+    edits: list[Edit] = []
+    for k, row in enumerate(rows.tolist()):
+        start, end = int(table.start[row]), int(table.end[row])
+        axis = bool(table.mask[row] & MASK_AXIS)
+        open_brace = text.index("{", start, end)
+        body_start = open_brace + 1
+        body_end = text.index("}", body_start, end)
+        for m in _BODY_FIELD.finditer(text, body_start, body_end):
+            name = m.group(1).upper()
+            if name in ("S", "T"):
+                new = status if name == "S" else turn
+                bit = 1 if name == "S" else 2
+                if new is not None and new[k] >= 0:
+                    binary = bool(table.st_format[row] & bit)
+                    width = max(len(m.group(2)) - 3, 1)  # keep the bit count the file used
+                    edits.append(Edit(m.start(2), m.end(2), format_status(int(new[k]), binary, width)))
+                continue
+            entry = SLOT_OF.get(name)
+            if entry is None:
+                continue
+            slot, is_axis = entry
+            if is_axis is not None and is_axis != axis:
+                continue
+            if np.isnan(values[k, slot]):
+                continue
+            edits.append(Edit(m.start(2), m.end(2), formatted[k * values.shape[1] + slot]))
+    return edits
+
+
+def aggregate_edits(aggregate: Aggregate, new_values: dict[str, float | int]) -> list[Edit]:
+    """Edits that rewrite named numeric fields of a structured aggregate (``DECL E6POS XP1 = {...}``)."""
+    edits: list[Edit] = []
+    for f in aggregate.fields:
+        if f.name not in new_values:
+            continue
+        new = new_values[f.name]
+        if f.name in ("S", "T"):
+            binary = isinstance(f.value, BitString)
+            width = max(len(f.value.text) - 3, 1) if binary else 0
+            edits.append(Edit(f.start, f.end, format_status(int(new), binary, width)))
+        else:
+            edits.append(Edit(f.start, f.end, format_number(float(new))))
+    return edits
+
+
+__all__ = [
+    "DECIMALS",
+    "Edit",
+    "MASK_S",
+    "MASK_T",
+    "aggregate_edits",
+    "apply_edits",
+    "emit_bytes",
+    "emit_text",
+    "format_number",
+    "format_numbers",
+    "format_status",
+    "row_target_edits",
+]
