@@ -44,7 +44,11 @@ class PostprocError(Exception):
         head = f"{self.span.render()}: error: {self.message}"
         if not self.span.source_line:
             return head
-        text = self.span.source_line.rstrip("\r\n")
+        # Control characters and undecodable bytes would garble the terminal: show them as '?'.
+        text = "".join(
+            "?" if (ord(ch) < 32 and ch != "\t") or 0xDC80 <= ord(ch) <= 0xDCFF or ord(ch) == 127 else ch
+            for ch in self.span.source_line.rstrip("\r\n")
+        )
         # Tabs keep their width under the caret so it lines up in a terminal.
         pad = "".join("\t" if ch == "\t" else " " for ch in text[: max(self.span.column - 1, 0)])
         return f"{head}\n    {text}\n    {pad}^"

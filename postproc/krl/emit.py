@@ -98,8 +98,9 @@ def row_target_edits(
     """Edits that write new target values into MotionTable rows.
 
     ``values`` (len(rows), 12) in the table's slot order (mm, degrees); NaN keeps a
-    field as written. Only the numbers change; names, blanks, commas stay. S/T are
-    rewritten where given (>= 0) and the row already had them.
+    field as written, and so does a value equal to the parsed one. Only the numbers
+    change; names, blanks, commas stay. S/T are rewritten where given (>= 0) and the
+    row already had them.
     """
     table = program.motions
     text = program.text
@@ -117,7 +118,8 @@ def row_target_edits(
             if name in ("S", "T"):
                 new = status if name == "S" else turn
                 bit = 1 if name == "S" else 2
-                if new is not None and new[k] >= 0:
+                old = int(table.status[row] if name == "S" else table.turn[row])
+                if new is not None and new[k] >= 0 and int(new[k]) != old:
                     binary = bool(table.st_format[row] & bit)
                     width = max(len(m.group(2)) - 3, 1)  # keep the bit count the file used
                     edits.append(Edit(m.start(2), m.end(2), format_status(int(new[k]), binary, width)))
@@ -128,8 +130,9 @@ def row_target_edits(
             slot, is_axis = entry
             if is_axis is not None and is_axis != axis:
                 continue
-            if np.isnan(values[k, slot]):
-                continue
+            new_value = values[k, slot]
+            if np.isnan(new_value) or new_value == table.values[row, slot]:
+                continue  # unchanged values keep their bytes
             edits.append(Edit(m.start(2), m.end(2), formatted[k * values.shape[1] + slot]))
     return edits
 

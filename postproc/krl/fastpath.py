@@ -120,15 +120,35 @@ def _parse_st(text: str) -> tuple[int, int]:
 
 @dataclass
 class FastLines:
-    """What the fast path took: char offset of each taken line's start and the table columns."""
+    """What the fast path took, in source order.
 
-    line_starts: list[int]  # offset of the first char of each taken line
-    line_ends: list[int]  # offset just past each taken line (before its newline)
+    ``line_starts``/``line_ends``: char offsets of each taken line (end before its newline);
+    ``items``: per taken line, the MotionTable row index (int) or the finished statement;
+    ``columns``: the MotionTable columns of the motion rows.
+    """
+
+    line_starts: list[int]
+    line_ends: list[int]
+    items: list
     columns: dict[str, np.ndarray]
 
 
 def scan(text: str) -> FastLines:
-    """Find every line the fast path can take and build its MotionTable columns."""
+    """Find every line the fast path can take: motion rows and point assignments."""
+    motions = _scan_motions(text)
+    assigned = _scan_point_assignments(text)
+    if not assigned:
+        return motions
+    merged = sorted(
+        [(s, e, i) for s, e, i in zip(motions.line_starts, motions.line_ends, motions.items)]
+        + assigned,
+        key=lambda entry: entry[0],
+    )
+    return FastLines([m[0] for m in merged], [m[1] for m in merged], [m[2] for m in merged], motions.columns)
+
+
+def _scan_motions(text: str) -> FastLines:
+    """Every regular motion line, with its MotionTable columns."""
     layouts: dict[tuple[str, ...], _Layout] = {}
     current: _Layout | None = None
     line_starts: list[int] = []
@@ -230,4 +250,55 @@ def scan(text: str) -> FastLines:
         "turn": turn,
         "st_format": st_format,
     }
-    return FastLines(line_starts, line_ends, columns)
+    return FastLines(line_starts, line_ends, list(range(n)), columns)
+
+
+# ``NAME[123] = {X 1.5, Y -2, ...}``: the point arrays of CAM .dat files (30,000 lines).
+ASSIGN_RE = re.compile(
+    r"^[ \t]*(?P<lv>(?P<name>[A-Za-z_][A-Za-z0-9_]*)[ \t]*\[[ \t]*(?P<idx>\d+)[ \t]*\])[ \t]*=[ \t]*"
+    r"(?P<agg>\{(?P<body>[^{}:;\"'\r\n]*)\})[ \t]*(?:;[^\r\n]*)?\r?$",
+    re.MULTILINE,
+)
+_AGG_FIELD_RE = re.compile(r"[ \t]*([A-Za-z_][A-Za-z0-9_]*)[ \t]+((?:([+-])[ \t]*)?(\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?))[ \t]*")
+_DIGITS_RE = re.compile(r"\d+")
+
+
+def _scan_point_assignments(text: str) -> list[tuple[int, int, object]]:
+    """``(line_start, line_end, Assignment)`` for each ``NAME[i] = {numeric fields}`` line."""
+    from postproc.krl.ir import Aggregate, Assignment, Field, Span
+    from postproc.krl.keywords import KEYWORDS
+
+    out: list[tuple[int, int, object]] = []
+    line_no = 1
+    counted_to = 0
+    for m in ASSIGN_RE.finditer(text):
+        if m.group("name").upper() in KEYWORDS:
+            continue
+        body = m.group("body")
+        body_start = m.start("body")
+        fields = []
+        pos = 0
+        ok = bool(body.strip())
+        for piece in body.split(","):
+            fm = _AGG_FIELD_RE.fullmatch(piece)
+            if fm is None or fm.group(1).upper() in KEYWORDS:
+                ok = False
+                break
+            number_text = fm.group(4)
+            number = int(number_text) if _DIGITS_RE.fullmatch(number_text) else float(number_text)
+            if fm.group(3) == "-":
+                number = -number
+            a = body_start + pos + fm.start(2)
+            b = body_start + pos + fm.end(2)
+            fields.append(Field(fm.group(1).upper(), number, a, b))
+            pos += len(piece) + 1
+        if not ok:
+            continue
+        start = m.start("lv")
+        line_no += text.count("\n", counted_to, start)
+        counted_to = start
+        column = start - (text.rfind("\n", 0, start) + 1) + 1
+        target = "".join(m.group("lv").split()).upper()
+        span = Span(line_no, column, start, m.end("agg"))
+        out.append((m.start(), m.end(), Assignment(target, Aggregate(None, tuple(fields)), span, m.start("agg"), m.end("agg"))))
+    return out

@@ -49,6 +49,7 @@ from postproc.krl.source import decode, line_text
 from postproc.resources import grammar_path
 
 PLACEHOLDER = "\x01"
+_CONTROL_RE = re.compile(r"[\x00-\x08\x0b\x0e-\x19\x1b-\x1f\x7f]")
 
 
 @lru_cache(maxsize=1)
@@ -84,8 +85,11 @@ def parse_bytes(data: bytes, path: str = "<input>", *, use_fast_path: bool = Tru
 def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use_fast_path: bool = True) -> Program:
     """Parse decoded KRL text into a Program."""
     if PLACEHOLDER in text:
-        pos = text.index(PLACEHOLDER)
-        raise _error_at(text, path, pos, "control character U+0001 is not allowed in KRL source")
+        # The grammar reserves U+0001 for the fast path; report the first bad character.
+        pos = _CONTROL_RE.search(text).start()
+        raise _error_at(text, path, pos, f"unexpected character {_char_name(text[pos])}")
+    if not text.strip(" \t\r\n\f\x1a"):
+        raise _error_at(text, path, 0, "empty file: expected DEF, DEFFCT or DEFDAT")
     if use_fast_path:
         fast = fastpath.scan(text)
     else:
@@ -194,7 +198,8 @@ def _syntax_error(exc: UnexpectedInput, text: str, reduced: str, omap: _OffsetMa
         if text.endswith("\n"):
             pos = len(text.rstrip("\r\n"))
         block = _open_block_hint(exc)
-        return _error_at(text, path, pos, f"unexpected end of file{block}{_describe_expected(exc.expected)}")
+        detail = block or _describe_expected(exc.expected)
+        return _error_at(text, path, pos, f"unexpected end of file{detail}")
     if isinstance(exc, UnexpectedEOF):
         return _error_at(text, path, len(text), "unexpected end of file")
     red_pos = getattr(exc, "pos_in_stream", None)
@@ -352,7 +357,7 @@ class _Builder:
             self._statement(st)
 
     def _statement(self, node: Tree) -> None:
-        kind = node.data
+        kind = str(node.data)
         handler = getattr(self, f"_st_{kind}", None)
         if handler is not None:
             handler(node)
@@ -381,7 +386,9 @@ class _Builder:
                 self._add(Verbatim(part_kind, self._span(inner[0], inner[body_idx - 1])))
                 self._body(inner[body_idx])
             elif isinstance(c, Token) and c.type in _BLOCK_END_KINDS:
-                self._add(Verbatim(_BLOCK_END_KINDS[c.type], self._span(c)))
+                # ENDSPLINE may carry the block's approximation
+                self._add(Verbatim(_BLOCK_END_KINDS[c.type], self._span(c, children[-1])))
+                break
             elif isinstance(c, Token) and c.type == "UNTIL":
                 self._add(Verbatim("until", self._span(c, children[-1])))
                 break
@@ -411,29 +418,38 @@ class _Builder:
 
     def _st_fast_run(self, node):
         assert self.fast is not None
-        tok = node.children[0]
-        start_src = self._src(tok.start_pos)
-        # the run covers the taken lines from start_src on, up to the next gap
+        start_src = self._src(node.children[0].start_pos)
+        starts, ends, items = self.fast.line_starts, self.fast.line_ends, self.fast.items
         i = self.fast_rows_used
-        starts = self.fast.line_starts
-        ends = self.fast.line_ends
         assert starts[i] == start_src, "fast run out of step with the grammar"
-        j = i
-        while j + 1 < len(starts) and starts[j + 1] == ends[j] + 1:
-            j += 1
-        self._flush_rows()
-        self.row_parts.append(self._fast_table(i, j + 1))
-        self._add_rows(self.n_rows, self.n_rows + (j + 1 - i))
-        self.n_rows += j + 1 - i
-        self.fast_rows_used = j + 1
+        stop = i + 1
+        while stop < len(starts) and starts[stop] == ends[stop - 1] + 1:
+            stop += 1
+        k = i
+        while k < stop:
+            if isinstance(items[k], int):
+                r = k
+                while r < stop and isinstance(items[r], int):
+                    r += 1
+                first_row = items[k]
+                count = r - k
+                self._flush_rows()
+                self.row_parts.append(self._fast_table(first_row, first_row + count))
+                self._add_rows(self.n_rows, self.n_rows + count)
+                self.n_rows += count
+                k = r
+            else:
+                self._add(items[k])
+                k += 1
+        self.fast_rows_used = stop
 
     def _fast_table(self, i: int, stop: int) -> MotionTable:
         cols = self.fast.columns
         sl = slice(i, stop)
         starts = cols["start"][sl]
-        lines = np.asarray([self._line_col(int(p))[0] for p in starts[:1]], dtype=np.int64)
-        # lines of a run are consecutive
-        line = lines[0] + np.arange(stop - i, dtype=np.int32) if stop > i else np.zeros(0, np.int32)
+        # the lines of a run are consecutive
+        first_line = self._line_col(int(starts[0]))[0]
+        line = first_line + np.arange(stop - i, dtype=np.int32)
         return MotionTable.from_columns(
             line, starts, cols["end"][sl], cols["kind"][sl], cols["approx"][sl], cols["mask"][sl],
             cols["status"][sl], cols["turn"][sl], cols["st_format"][sl], values=cols["values"][sl],

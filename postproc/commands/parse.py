@@ -1,0 +1,56 @@
+"""``postproc parse FILE... [--emit] [--json]``: parse KRL files and summarise them."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from postproc.errors import EXIT_INPUT, EXIT_OK, PostprocError
+from postproc.krl import emit_bytes, parse_file
+from postproc.krl.dump import dump
+from postproc.krl.summary import summarize, summary_line
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("parse", help="parse KRL files, print a summary per file")
+    p.add_argument("files", nargs="+", metavar="FILE", help=".src, .dat or .sub files")
+    p.add_argument("--emit", action="store_true", help="write the re-emitted text of each file to stdout")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.add_argument("--dump-ir", action="store_true", help="print a text dump of the parsed IR")
+    p.add_argument("--no-fast-path", action="store_true", help="parse every line with the grammar (slow; for checking)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    status = EXIT_OK
+    summaries = []
+    out = sys.stdout
+    for path in args.files:
+        try:
+            program = parse_file(path, use_fast_path=not args.no_fast_path)
+        except PostprocError as exc:
+            print(exc.render(), file=sys.stderr)
+            status = max(status, exc.exit_code)
+            summaries.append({"file": path, "error": exc.message, "line": exc.span.line if exc.span else None,
+                              "column": exc.span.column if exc.span else None})
+            continue
+        if args.emit:
+            out.flush()
+            sys.stdout.buffer.write(emit_bytes(program))
+            sys.stdout.buffer.flush()
+            continue
+        if args.dump_ir:
+            print(dump(program), end="", file=out)
+            continue
+        summary = summarize(program)
+        summaries.append(summary)
+        if not args.json:
+            print(summary_line(summary), file=out)
+    if args.json and not args.emit and not args.dump_ir:
+        json.dump({"files": summaries}, out, indent=2)
+        out.write("\n")
+    return status if status != EXIT_OK else EXIT_OK
+
+
+__all__ = ["register", "run", "EXIT_INPUT"]

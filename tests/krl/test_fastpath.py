@@ -1,0 +1,90 @@
+"""The fast path yields exactly the IR the grammar yields, on generated CAM-style lines."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from postproc.errors import KRLSyntaxError
+from postproc.krl import parse_text
+
+FIELD_NAMES = ["X", "Y", "Z", "A", "B", "C", "S", "T", "E1", "E2", "E3", "E6", "A1", "A2", "A6", "x", "e1", "Q", "VEL"]
+KINDS = ["LIN", "PTP", "lin", "Ptp", "SLIN", "SPTP", "SPL", "LIN_REL", "PTP_REL", "CIRC", "SLIN_REL"]
+APPROX = ["", " C_DIS", " C_PTP", " c_dis", " C_VEL", " C_ORI", " C_SPL", " C_DIS C_DIS", "C_DIS", " #TOOL"]
+BLANK = st.sampled_from(["", " ", "  ", "\t", " \t "])
+
+
+@st.composite
+def numbers(draw) -> str:
+    kind = draw(st.integers(0, 9))
+    if kind == 0:
+        return str(draw(st.integers(0, 40000)))
+    if kind == 1:
+        return "'B" + format(draw(st.integers(0, 63)), "b").zfill(draw(st.integers(1, 6))) + "'"
+    if kind == 2:
+        return draw(st.sampled_from(["'H1F'", "-0", "-0.000", "+5", "- 5", "1e3", "1.5E-2", ".5", "5.", "1e", "--1", "1.2.3", "nan", "inf"]))
+    value = draw(st.floats(-1e5, 1e5, allow_nan=False))
+    decimals = draw(st.integers(0, 6))
+    return f"{value:.{decimals}f}"
+
+
+@st.composite
+def aggregate_body(draw) -> str:
+    n = draw(st.integers(0, 8))
+    names = draw(st.lists(st.sampled_from(FIELD_NAMES), min_size=n, max_size=n))
+    parts = []
+    for name in names:
+        parts.append(draw(BLANK) + name + draw(st.sampled_from([" ", "  ", "\t", ""])) + draw(numbers()) + draw(BLANK))
+    return ",".join(parts)
+
+
+@st.composite
+def motion_line(draw) -> str:
+    if draw(st.integers(0, 4)) == 0:  # a point assignment of a CAM .dat
+        name = draw(st.sampled_from(["P", "gfCNCPoint6", "pts", "IF", "LIN"]))
+        idx = draw(st.integers(0, 30000))
+        return f"{draw(BLANK)}{name}[{idx}]{draw(BLANK)}={draw(BLANK)}{{{draw(aggregate_body())}}}"
+    kind = draw(st.sampled_from(KINDS))
+    comment = draw(st.sampled_from(["", " ; cut", ";", " ;FOLD x;%{PE}"]))
+    return f"{draw(BLANK)}{kind}{draw(BLANK)}{{{draw(aggregate_body())}}}{draw(st.sampled_from(APPROX))}{draw(BLANK)}{comment}"
+
+
+@st.composite
+def program(draw) -> str:
+    lines = draw(st.lists(st.one_of(motion_line(), st.sampled_from(["$VEL.CP = 0.2", "", ";c", "WAIT SEC 0"])), min_size=1, max_size=12))
+    eol = draw(st.sampled_from(["\n", "\r\n"]))
+    return eol.join(["DEF gen( )", *lines, "END"]) + draw(st.sampled_from([eol, ""]))
+
+
+@given(program())
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_fast_path_equals_grammar(text: str) -> None:
+    try:
+        slow = parse_text(text, "gen.src", use_fast_path=False)
+    except KRLSyntaxError as exc:
+        with pytest.raises(KRLSyntaxError) as fast_exc:
+            parse_text(text, "gen.src")
+        assert (fast_exc.value.span.line, fast_exc.value.span.column) == (exc.span.line, exc.span.column)
+        return
+    fast = parse_text(text, "gen.src")
+    assert fast.same_ir(slow), text
+
+
+def test_fast_path_takes_cam_lines() -> None:
+    """The fast path really is used for plain CAM lines (so the benchmark measures it)."""
+    from postproc.krl import fastpath
+
+    text = "DEF a()\nLIN {X 1, Y 2, Z 3, A 90, B -89.644, C 90} C_DIS\nP[1]={X 1, Y 2}\nEND\n"
+    taken = fastpath.scan(text)
+    assert len(taken.line_starts) == 2
+    assert parse_text(text).same_ir(parse_text(text, use_fast_path=False))
+
+
+def test_table_memory_per_motion() -> None:
+    n = 20000
+    body = "\n".join(f"LIN {{X {i * 0.5:.3f}, Y {-i:.3f}, Z 13.77, A 90, B -89.644, C 90}} C_DIS" for i in range(n))
+    prog = parse_text(f"DEF big()\n{body}\nEND\n")
+    assert len(prog.motions) == n
+    assert prog.motions.nbytes / n <= 200
+    assert len(prog.statements) == 3  # def, one MotionRows, end
