@@ -149,8 +149,10 @@ class Robot:
             p = self.opw
             cx1, _ = opw.wrist_centre_arm(p, arr)
             S = (cx1 < 0).astype(np.int64)
-            phi = self.stretched_a3()
-            up = arr[:, 2] >= phi - 1e-12 if p.signs[2] > 0 else arr[:, 2] <= phi + 1e-12
+            # A3 ≥ φ, compared as the angle from the stretched arm wrapped to [−180°, 180°):
+            # the same as the literal test for every A3 inside the limits of these robots
+            d = np.mod(arr[:, 2] - self.stretched_a3() + math.pi, 2.0 * math.pi) - math.pi
+            up = d >= -1e-12 if p.signs[2] > 0 else d <= 1e-12
             S |= up.astype(np.int64) << 1
             S |= kuka.bit2(arr[:, 4], bit2_rule or self.status_bit2)
         else:
