@@ -126,18 +126,37 @@ def wrist_centre_arm(p: OPWParameters, q: NDArray[np.float64]):
     return cx1, cz1
 
 
-def fk(p: OPWParameters, q: NDArray[np.float64], out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+def fk(
+    p: OPWParameters, q: NDArray[np.float64], out: NDArray[np.float64] | None = None, chunk: int = 8192
+) -> NDArray[np.float64]:
     """Controller flange poses ``(N, 4, 4)`` (mm) in the base frame from joints ``q`` (N, 6) rad.
 
     Elementwise closed form: ``R = Rz(θ1)·Ry(θ2+θ3)·Rz(θ4)·Ry(θ5)·Rz(θ6)·F``,
-    wrist centre ``c`` from the arm plane, flange at ``c + c4·z``.
+    wrist centre ``c`` from the arm plane, flange at ``c + c4·z``. Chunked; each
+    chunk is computed on contiguous (·, n) rows and copied to ``out`` once.
     """
-    th = theta_from_q(p, q)
-    n = th.shape[0]
-    s1, c1, s2, c2, s23, c23 = _arm_terms(p, th)
-    s4, c4 = np.sin(th[:, 3]), np.cos(th[:, 3])
-    s5, c5 = np.sin(th[:, 4]), np.cos(th[:, 4])
-    s6, c6 = np.sin(th[:, 5]), np.cos(th[:, 5])
+    q = np.asarray(q, dtype=np.float64)
+    n = q.shape[0]
+    T = np.empty((n, 4, 4)) if out is None else out
+    sg = np.asarray(p.signs, dtype=np.float64)
+    off = np.asarray(p.offsets)
+    F = p.F
+    for s in range(0, n, chunk):
+        e = min(n, s + chunk)
+        th = (q[s:e] * sg - off).T.copy()  # (6, m)
+        th[2] += th[1]  # θ2 + θ3
+        S = np.sin(th)
+        C = np.cos(th)
+        buf = np.empty((4, 4, e - s))
+        _fk_rows(p, F, S, C, buf)
+        T[s:e] = buf.transpose(2, 0, 1)
+    return T
+
+
+def _fk_rows(p: OPWParameters, F: NDArray[np.float64], S, C, buf) -> None:
+    """Fill ``buf`` (4, 4, m) from sin/cos rows (6, m) of θ1, θ2, θ2+θ3, θ4, θ5, θ6."""
+    s1, s2, s23, s4, s5, s6 = S
+    c1, c2, c23, c4, c5, c6 = C
     # R_ce = Rz(θ4) Ry(θ5) Rz(θ6), columns e_j
     c5c6, c5s6 = c5 * c6, c5 * s6
     e = (
@@ -145,32 +164,27 @@ def fk(p: OPWParameters, q: NDArray[np.float64], out: NDArray[np.float64] | None
         (s4 * c5c6 + c4 * s6, -s4 * c5s6 + c4 * c6, s4 * s5),
         (-s5 * c6, s5 * s6, c5),
     )
-    R = np.empty((3, 3, n))
+    R = np.empty((3, 3, S.shape[1]))
     for j in range(3):
         u = c23 * e[0][j] + s23 * e[2][j]
         R[0, j] = c1 * u - s1 * e[1][j]
         R[1, j] = s1 * u + c1 * e[1][j]
         R[2, j] = c23 * e[2][j] - s23 * e[0][j]
-    cx1 = p.a1 + p.c2 * s2 + p.c3 * s23 + p.a2 * c23
-    cz1 = p.c1 + p.c2 * c2 + p.c3 * c23 - p.a2 * s23
-    T = np.empty((n, 4, 4)) if out is None else out
-    T[:, 0, 3] = cx1 * c1 - p.b * s1 + p.c4 * R[0, 2]
-    T[:, 1, 3] = cx1 * s1 + p.b * c1 + p.c4 * R[1, 2]
-    T[:, 2, 3] = cz1 + p.c4 * R[2, 2]
-    F = p.F
+    cx1 = p.c2 * s2 + p.c3 * s23 + p.a2 * c23 + p.a1
+    cz1 = p.c2 * c2 + p.c3 * c23 - p.a2 * s23 + p.c1
+    buf[0, 3] = cx1 * c1 - p.b * s1 + p.c4 * R[0, 2]
+    buf[1, 3] = cx1 * s1 + p.b * c1 + p.c4 * R[1, 2]
+    buf[2, 3] = cz1 + p.c4 * R[2, 2]
     for j in range(3):
-        for i in range(3):
-            acc = None
-            for k in range(3):
-                f = F[k, j]
-                if f == 0.0:
-                    continue
-                term = R[i, k] if f == 1.0 else (-R[i, k] if f == -1.0 else f * R[i, k])
-                acc = term if acc is None else acc + term
-            T[:, i, j] = 0.0 if acc is None else acc
-    T[:, 3, :3] = 0.0
-    T[:, 3, 3] = 1.0
-    return T
+        nz = [(k, F[k, j]) for k in range(3) if F[k, j] != 0.0]
+        if len(nz) == 1 and nz[0][1] == 1.0:
+            buf[:3, j] = R[:, nz[0][0]]
+        elif len(nz) == 1 and nz[0][1] == -1.0:
+            np.negative(R[:, nz[0][0]], out=buf[:3, j])
+        else:
+            buf[:3, j] = sum(f * R[:, k] for k, f in nz) if nz else 0.0
+    buf[3, :3] = 0.0
+    buf[3, 3] = 1.0
 
 
 # ---------------------------------------------------------------------------
@@ -632,53 +646,78 @@ def ik_reference(
 
 
 def jacobian(
-    p: OPWParameters, q: NDArray[np.float64], tcp: NDArray[np.float64] | None = None
+    p: OPWParameters, q: NDArray[np.float64], tcp: NDArray[np.float64] | None = None, chunk: int = 8192
 ) -> NDArray[np.float64]:
     """Geometric Jacobian ``(N, 6, 6)`` in the base frame, rows (v mm/rad; ω rad/rad).
 
     Columns are derivatives with respect to the controller values (OPW signs
     included). ``tcp`` (4, 4): tool2flange transform (mm) in the controller flange
-    frame; the linear rows are then those of the TCP origin.
+    frame; the linear rows are then those of the TCP origin. Elementwise closed form:
+    joint axes z_i and points o_i from the arm angles, columns z_i × (p − o_i), z_i.
     """
-    th = theta_from_q(p, q)
-    n = th.shape[0]
-    s1, c1, s2, c2, s23, c23 = _arm_terms(p, th)
-    s4, c4 = np.sin(th[:, 3]), np.cos(th[:, 3])
-    s5, c5 = np.sin(th[:, 4]), np.cos(th[:, 4])
-    # axes
-    z2 = (-s1, c1, 0.0 * s1)
-    z4 = (c1 * s23, s1 * s23, c23)
-    w5 = (-s4 * c23, c4, s4 * s23)  # R_y(θ23)·(−s4, c4, 0) in the arm frame
-    z5 = (c1 * w5[0] - s1 * w5[1], s1 * w5[0] + c1 * w5[1], w5[2])
-    w6l = (c4 * s5, s4 * s5, c5)
-    w6 = (c23 * w6l[0] + s23 * w6l[2], w6l[1], -s23 * w6l[0] + c23 * w6l[2])
-    z6 = (c1 * w6[0] - s1 * w6[1], s1 * w6[0] + c1 * w6[1], w6[2])
-    # points
-    ex = p.a1 + p.c2 * s2
-    ez = p.c1 + p.c2 * c2
-    cx1 = ex + p.c3 * s23 + p.a2 * c23
-    cz1 = ez + p.c3 * c23 - p.a2 * s23
-    sh = (p.a1 * c1 - p.b * s1, p.a1 * s1 + p.b * c1, np.full(n, p.c1))
-    el = (ex * c1 - p.b * s1, ex * s1 + p.b * c1, ez)
-    wc = (cx1 * c1 - p.b * s1, cx1 * s1 + p.b * c1, cz1)
-    pt = [wc[i] + p.c4 * z6[i] for i in range(3)]
-    if tcp is not None:
-        tcp = np.asarray(tcp, dtype=np.float64)
-        Rf = fk(p, q)[:, :3, :3]
-        off = Rf @ tcp[:3, 3]
-        pt = [pt[i] + off[:, i] for i in range(3)]
+    q = np.asarray(q, dtype=np.float64)
+    n = q.shape[0]
     J = np.empty((n, 6, 6))
-    zero = np.zeros(n)
-    axes = [((zero, zero, zero + 1.0), (zero, zero, zero)), (z2, sh), (z2, el), (z4, wc), (z5, wc), (z6, wc)]
-    for j, (z, o) in enumerate(axes):
-        d = [pt[i] - o[i] for i in range(3)]
-        sgn = float(p.signs[j])
-        J[:, 0, j] = (z[1] * d[2] - z[2] * d[1]) * sgn
-        J[:, 1, j] = (z[2] * d[0] - z[0] * d[2]) * sgn
-        J[:, 2, j] = (z[0] * d[1] - z[1] * d[0]) * sgn
-        J[:, 3, j] = z[0] * sgn
-        J[:, 4, j] = z[1] * sgn
-        J[:, 5, j] = z[2] * sgn
+    sg = np.asarray(p.signs, dtype=np.float64)
+    off = np.asarray(p.offsets)
+    t_tool = None if tcp is None else np.asarray(tcp, dtype=np.float64)[:3, 3]
+    F = p.F
+    for s in range(0, n, chunk):
+        e = min(n, s + chunk)
+        m = e - s
+        th = (q[s:e] * sg - off).T.copy()
+        th[2] += th[1]
+        S = np.sin(th)
+        C = np.cos(th)
+        s1, s2, s23, s4, s5, _ = S
+        c1, c2, c23, c4, c5, _ = C
+        # joint axes in the base frame
+        z4 = (c1 * s23, s1 * s23, c23)
+        w5x = -s4 * c23
+        z5 = (c1 * w5x - s1 * c4, s1 * w5x + c1 * c4, s4 * s23)
+        a_ = c4 * s5
+        w6x = c23 * a_ + s23 * c5
+        w6y = s4 * s5
+        z6 = (c1 * w6x - s1 * w6y, s1 * w6x + c1 * w6y, c23 * c5 - s23 * a_)
+        # points: shoulder, elbow, wrist centre, TCP
+        ex = p.c2 * s2 + p.a1
+        ez = p.c2 * c2 + p.c1
+        cx1 = ex + p.c3 * s23 + p.a2 * c23
+        cz1 = ez + p.c3 * c23 - p.a2 * s23
+        wc = (cx1 * c1 - p.b * s1, cx1 * s1 + p.b * c1, cz1)
+        pt = [wc[i] + p.c4 * z6[i] for i in range(3)]
+        if t_tool is not None:
+            buf = np.empty((4, 4, m))
+            _fk_rows(p, F, S, C, buf)
+            for i in range(3):
+                pt[i] = buf[i, 3] + buf[i, 0] * t_tool[0] + buf[i, 1] * t_tool[1] + buf[i, 2] * t_tool[2]
+        out = np.empty((6, 6, m))
+        # A1: z = (0, 0, 1) through the origin
+        out[0, 0] = -pt[1]
+        out[1, 0] = pt[0]
+        out[2, 0] = 0.0
+        out[3:5, 0] = 0.0
+        out[5, 0] = 1.0
+        # A2, A3: z = (−s1, c1, 0) through the shoulder and the elbow
+        for j, (ox, oy, oz) in ((1, (p.a1 * c1 - p.b * s1, p.a1 * s1 + p.b * c1, p.c1)),
+                                (2, (ex * c1 - p.b * s1, ex * s1 + p.b * c1, ez))):
+            dx, dy, dz = pt[0] - ox, pt[1] - oy, pt[2] - oz
+            out[0, j] = c1 * dz
+            out[1, j] = s1 * dz
+            out[2, j] = -s1 * dy - c1 * dx
+            out[3, j] = -s1
+            out[4, j] = c1
+            out[5, j] = 0.0
+        d = [pt[i] - wc[i] for i in range(3)]
+        for j, z in ((3, z4), (4, z5), (5, z6)):
+            out[0, j] = z[1] * d[2] - z[2] * d[1]
+            out[1, j] = z[2] * d[0] - z[0] * d[2]
+            out[2, j] = z[0] * d[1] - z[1] * d[0]
+            out[3, j] = z[0]
+            out[4, j] = z[1]
+            out[5, j] = z[2]
+        out *= sg[None, :, None]
+        J[s:e] = out.transpose(2, 0, 1)
     return J
 
 
