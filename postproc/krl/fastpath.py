@@ -12,6 +12,7 @@ equivalence on the corpus and on generated variants.
 
 from __future__ import annotations
 
+import itertools
 import re
 from dataclasses import dataclass
 
@@ -136,109 +137,130 @@ class FastLines:
 def scan(text: str) -> FastLines:
     """Find every line the fast path can take: motion rows and point assignments."""
     motions = _scan_motions(text)
-    assigned = _scan_point_assignments(text)
+    assigned = _scan_point_assignments(text) + _scan_scalar_assignments(text)
     if not assigned:
         return motions
     merged = sorted(
         [(s, e, i) for s, e, i in zip(motions.line_starts, motions.line_ends, motions.items)]
         + assigned,
-        key=lambda entry: entry[0],
+        key=lambda entry: entry[0],  # the two scans take disjoint lines
     )
     return FastLines([m[0] for m in merged], [m[1] for m in merged], [m[2] for m in merged], motions.columns)
 
 
+def _body_layout(body: str, cache: dict[tuple[str, ...], _Layout | None]) -> _Layout | None:
+    """The layout of one body (field names in order), or None when the line is not regular."""
+    names = []
+    for piece in body.split(","):
+        fm = _FIELD_RE.fullmatch(piece)
+        if fm is None:
+            return None
+        names.append(fm.group(1).upper())
+    key = tuple(names)
+    if key not in cache:
+        cache[key] = _layout_for(key)
+    return cache[key]
+
+
+_MAX_BATCH_LAYOUTS = 16
+
+
 def _scan_motions(text: str) -> FastLines:
-    """Every regular motion line, with its MotionTable columns."""
-    layouts: dict[tuple[str, ...], _Layout] = {}
-    current: _Layout | None = None
-    line_starts: list[int] = []
-    line_ends: list[int] = []
-    starts: list[int] = []
-    ends: list[int] = []
-    kinds: list[int] = []
-    approx: list[int] = []
-    masks: list[int] = []
-    st_rows: list[tuple[int, int, int, int]] = []  # (row, S, T, format)
-    groups_by_layout: dict[_Layout, tuple[list[int], list[tuple[str, ...]]]] = {}
+    """Every regular motion line, with its MotionTable columns.
 
-    for m in LINE_RE.finditer(text):
-        body = m.group("body")
-        match = current.regex.fullmatch(body) if current is not None else None
-        if match is None:
-            names = []
-            ok = True
-            for piece in body.split(","):
-                fm = _FIELD_RE.fullmatch(piece)
-                if fm is None:
-                    ok = False
-                    break
-                names.append(fm.group(1).upper())
-            if not ok or not names:
-                continue
-            key = tuple(names)
-            layout = layouts.get(key)
-            if layout is None:
-                layout = _layout_for(key)
-                if layout is None:
-                    continue
-                layouts[key] = layout
-            match = layout.regex.fullmatch(body)
-            if match is None:  # pragma: no cover - the field regex and the layout regex agree
-                continue
-            current = layout
-        layout = current
-        values = match.groups()
-        s = t = -1
-        fmt = 0
-        if layout.mask & (MASK_S | MASK_T):
-            for name, text_value in zip(layout.names, values):
-                if name == "S":
-                    s, f = _parse_st(text_value)
-                    fmt |= f
-                elif name == "T":
-                    t, f = _parse_st(text_value)
-                    fmt |= f << 1
-            if s > ST_MAX or t > ST_MAX:
-                continue
-        row = len(starts)
-        line_starts.append(m.start())
-        line_ends.append(m.end())
-        starts.append(m.start("kind"))
-        approx_name = m.group("approx")
-        if approx_name is not None:
-            ends.append(m.end("approx"))
-            approx.append(_APPROX_CODE[approx_name.upper()])
+    Works in batches rather than line by line: the candidate lines are matched once,
+    then each field layout (X..C, X..C+E1..E6, A1..A6, ...) is tried on all remaining
+    bodies in one comprehension. CAM programs use a handful of layouts.
+    """
+    ms = list(LINE_RE.finditer(text))
+    bodies = [m.group("body") for m in ms]
+    cache: dict[tuple[str, ...], _Layout | None] = {}
+    layout_of: list[_Layout | None] = [None] * len(ms)
+    groups_of: list[tuple[str, ...] | None] = [None] * len(ms)
+    pending = list(range(len(ms)))
+    rounds = 0
+    while pending:
+        rounds += 1
+        if rounds > _MAX_BATCH_LAYOUTS:  # many layouts or odd lines: line by line for the rest
+            for i in pending:
+                lay = _body_layout(bodies[i], cache)
+                r = lay.regex.fullmatch(bodies[i]) if lay is not None else None
+                if r is not None:
+                    layout_of[i], groups_of[i] = lay, r.groups()
+            break
+        # try the most common layout of a sample first, so that most lines match once
+        step = max(1, len(pending) // 64)
+        sample = [_body_layout(bodies[i], cache) for i in pending[::step]]
+        counts: dict[int, tuple[int, _Layout]] = {}
+        for lay in sample:
+            if lay is not None:
+                counts[id(lay)] = (counts.get(id(lay), (0, lay))[0] + 1, lay)
+        if counts:
+            probe = max(counts.values(), key=lambda c: c[0])[1]
         else:
-            ends.append(m.end("body") + 1)
-            approx.append(0)
-        kinds.append(_KIND_CODE[m.group("kind").upper()])
-        masks.append(layout.mask)
-        bucket = groups_by_layout.get(layout)
-        if bucket is None:
-            bucket = groups_by_layout[layout] = ([], [])
-        bucket[0].append(row)
-        bucket[1].append(values)
-        if layout.mask & (MASK_S | MASK_T):
-            st_rows.append((row, s, t, fmt))
+            probe = _body_layout(bodies[pending[0]], cache)
+            if probe is None:  # not a regular line: the grammar takes it
+                pending = pending[1:]
+                continue
+        fullmatch = probe.regex.fullmatch
+        results = [fullmatch(bodies[i]) for i in pending]
+        still = []
+        for i, r in zip(pending, results):
+            if r is None:
+                still.append(i)
+            else:
+                layout_of[i] = probe
+                groups_of[i] = r.groups()
+        pending = still
 
-    n = len(starts)
+    # S and T: only layouts that have them, and values the table can hold
+    for i, lay in enumerate(layout_of):
+        if lay is not None and lay.mask & (MASK_S | MASK_T):
+            for name, value in zip(lay.names, groups_of[i]):
+                if name in ("S", "T") and _parse_st(value)[0] > ST_MAX:
+                    layout_of[i] = None
+                    break
+    taken = [i for i, lay in enumerate(layout_of) if lay is not None]
+    n = len(taken)
+    tm = [ms[i] for i in taken]
+    line_starts = [m.start() for m in tm]
+    line_ends = [m.end() for m in tm]
+    starts = [m.start("kind") for m in tm]
+    approx_names = [m.group("approx") for m in tm]
+    ends = [m.end("approx") if a is not None else m.end("body") + 1 for m, a in zip(tm, approx_names)]
+    approx = [_APPROX_CODE[a.upper()] if a is not None else 0 for a in approx_names]
+    kinds = [_KIND_CODE[m.group("kind").upper()] for m in tm]
+    lays = [layout_of[i] for i in taken]
+    masks = [lay.mask for lay in lays]
+
     value_table = np.full((n, N_SLOTS), np.nan)
-    for layout, (rows, groups) in groups_by_layout.items():
-        numeric = [i for i, slot in enumerate(layout.slots) if slot >= 0]
-        if not numeric:
-            continue
-        strings = np.array(groups, dtype=str)[:, numeric]
-        value_table[np.asarray(rows)[:, None], np.asarray([layout.slots[i] for i in numeric])[None, :]] = strings.astype(
-            np.float64
-        )
     status = np.full(n, -1, dtype=np.int16)
     turn = np.full(n, -1, dtype=np.int16)
     st_format = np.zeros(n, dtype=np.int8)
-    if st_rows:
-        arr = np.asarray(st_rows, dtype=np.int64)
-        status[arr[:, 0]] = arr[:, 1]
-        turn[arr[:, 0]] = arr[:, 2]
-        st_format[arr[:, 0]] = arr[:, 3]
+    by_layout: dict[int, list[int]] = {}
+    for row, lay in enumerate(lays):
+        by_layout.setdefault(id(lay), []).append(row)
+    for rows in by_layout.values():
+        lay = lays[rows[0]]
+        numeric = [k for k, slot in enumerate(lay.slots) if slot >= 0]
+        groups = [groups_of[taken[r]] for r in rows]
+        if numeric:
+            if len(numeric) == len(lay.slots):
+                flat = itertools.chain.from_iterable(groups)
+            else:
+                flat = (g[k] for g in groups for k in numeric)
+            vals = np.fromiter(map(float, flat), dtype=np.float64, count=len(rows) * len(numeric))
+            value_table[np.asarray(rows)[:, None], np.asarray([lay.slots[k] for k in numeric])[None, :]] = vals.reshape(
+                len(rows), len(numeric)
+            )
+        for k, name in enumerate(lay.names):
+            if name not in ("S", "T"):
+                continue
+            parsed = [_parse_st(g[k]) for g in groups]
+            target = status if name == "S" else turn
+            target[rows] = [v for v, _ in parsed]
+            bit = 1 if name == "S" else 2
+            st_format[rows] |= np.asarray([bit if f else 0 for _, f in parsed], dtype=np.int8)
     columns = {
         "start": np.asarray(starts, dtype=np.int64),
         "end": np.asarray(ends, dtype=np.int64),
@@ -301,4 +323,42 @@ def _scan_point_assignments(text: str) -> list[tuple[int, int, object]]:
         target = "".join(m.group("lv").split()).upper()
         span = Span(line_no, column, start, m.end("agg"))
         out.append((m.start(), m.end(), Assignment(target, Aggregate(None, tuple(fields)), span, m.start("agg"), m.end("agg"))))
+    return out
+
+
+# ``$VEL.CP = 0.2``, ``$APO.CDIS = 2.5``, ``$ORI_TYPE = #VAR``: settings between CAM motions.
+SCALAR_RE = re.compile(
+    r"^[ \t]*(?P<lv>(?P<name>\$?[A-Za-z_][A-Za-z0-9_]*)(?:\.[A-Za-z_][A-Za-z0-9_]*)?)[ \t]*=[ \t]*"
+    r"(?P<val>(?P<sign>[+-])?(?P<num>\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)|#(?P<enum>[A-Za-z_][A-Za-z0-9_]*))"
+    r"[ \t]*(?:;[^\r\n]*)?\r?$",
+    re.MULTILINE,
+)
+
+
+def _scan_scalar_assignments(text: str) -> list[tuple[int, int, object]]:
+    """``(line_start, line_end, Assignment)`` for each ``NAME = number`` or ``NAME = #ENUM`` line."""
+    from postproc.krl.ir import Assignment, EnumValue, Span
+    from postproc.krl.keywords import KEYWORDS
+
+    out: list[tuple[int, int, object]] = []
+    line_no = 1
+    counted_to = 0
+    for m in SCALAR_RE.finditer(text):
+        if m.group("name").upper() in KEYWORDS:
+            continue
+        enum = m.group("enum")
+        if enum is not None:
+            value = EnumValue(enum.upper())
+        else:
+            num = m.group("num")
+            value = int(num) if _DIGITS_RE.fullmatch(num) else float(num)
+            if m.group("sign") == "-":
+                value = -value
+        start = m.start("lv")
+        line_no += text.count("\n", counted_to, start)
+        counted_to = start
+        column = start - (text.rfind("\n", 0, start) + 1) + 1
+        target = "".join(m.group("lv").split()).upper()
+        span = Span(line_no, column, start, m.end("val"))
+        out.append((m.start(), m.end(), Assignment(target, value, span, m.start("val"), m.end("val"))))
     return out
