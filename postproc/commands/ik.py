@@ -7,7 +7,12 @@ import json
 
 import numpy as np
 
-from postproc.commands.fk import format_measures, measures, parse_numbers, tool_transform
+from postproc.commands.fk import (
+    format_measures,
+    measures,
+    parse_numbers,
+    tool_transform,
+)
 from postproc.errors import EXIT_FINDINGS, EXIT_OK
 from postproc.kinematics import load_robot, pose_from_xyzabc
 from postproc.kinematics.frames import invert_transforms

@@ -497,7 +497,7 @@ def ik(
     T: NDArray[np.float64],
     q_hint: NDArray[np.float64] | None = None,
     limits: NDArray[np.float64] | None = None,
-    chunk: int = 4096,
+    chunk: int = 2048,
     out: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """All 8 IK solutions ``(N, 8, 6)`` (rad, controller convention) of flange poses ``T`` (N, 4, 4), mm.
@@ -634,7 +634,7 @@ def ik_reference(
                     lo, hi = float(limits[j][0]), float(limits[j][1])
                     if v > hi and lo <= v - TWO_PI <= hi:
                         v -= TWO_PI
-                    elif v < lo and lo <= v + TWO_PI <= hi:
+                    elif v < lo <= v + TWO_PI <= hi:
                         v += TWO_PI
                 q.append(v)
             sols.append(q)

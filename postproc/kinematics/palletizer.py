@@ -23,7 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from postproc.kinematics.opw import REACH_TOL, SHOULDER_EPS, TWO_PI, wrap_into, wrap_needed
+from postproc.kinematics.opw import (
+    REACH_TOL,
+    SHOULDER_EPS,
+    TWO_PI,
+    wrap_into,
+    wrap_needed,
+)
 
 #: Tilt (rad) of a requested flange pose from the horizontal flange beyond which it is unreachable.
 TILT_TOL = 1e-6

@@ -9,7 +9,14 @@ from hypothesis import strategies as st
 
 from postproc.errors import InputError
 from postproc.kinematics import pose_from_xyzabc, xyzabc_from_pose
-from postproc.kinematics.frames import abc_from_rotation, rot_x, rot_y, rot_z, rotation_angle_between, rotation_from_abc
+from postproc.kinematics.frames import (
+    abc_from_rotation,
+    rot_x,
+    rot_y,
+    rot_z,
+    rotation_angle_between,
+    rotation_from_abc,
+)
 
 angle = st.floats(-180.0, 180.0, allow_nan=False)
 coord = st.floats(-5000.0, 5000.0, allow_nan=False)

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from postproc.kinematics import load_robot, pose_from_xyzabc
 from postproc.kinematics import chain as chain_mod
+from postproc.kinematics import load_robot, pose_from_xyzabc
 
 from .conftest_helpers import ALL, ARMS, pose_errors, random_joints
 

@@ -71,7 +71,7 @@ def test_unknown_key_is_named(tmp_path):
 
 def test_missing_limits_are_named(tmp_path):
     text = (robots_dir() / "abb_irb140.toml").read_text()
-    text = re.sub(r"^limits_deg = .*\n", "", text, flags=re.M)
+    text = re.sub(r"^limits_deg = .*\n", "", text, flags=re.MULTILINE)
     with pytest.raises(RobotFileError, match=r"axes\.limits_deg: missing"):
         load_robot(_write(tmp_path, "abb_irb140", text))
 
