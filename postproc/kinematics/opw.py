@@ -565,8 +565,6 @@ def ik_reference(
     th1_ii = tmp1 + t2 - math.pi
     tmp3 = cz - c1l
     tmp4 = nx1 + 2 * a1
-    s1_2 = nx1 * nx1 + tmp3 * tmp3
-    s2_2 = tmp4 * tmp4 + tmp3 * tmp3
     kap2 = a2 * a2 + c3 * c3
     kap = math.sqrt(kap2)
     psi = math.atan2(a2, c3)
