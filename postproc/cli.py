@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from postproc.errors import EXIT_INPUT, EXIT_INTERNAL, PostprocError
 
-COMMANDS = ("parse", "robots", "fk", "ik", "convert", "check")
+COMMANDS = ("parse", "robots", "fk", "ik", "convert", "check", "calibrate", "time", "torques", "report")
 
 
 class _Parser(argparse.ArgumentParser):
