@@ -45,6 +45,22 @@ def spiral() -> np.ndarray:
     return np.c_[x, y, z, np.full(n, 90.0), b, np.full(n, 90.0)]
 
 
+BASE = (2432.5, 0.0, 300.0, 0.0, 0.0, 180.0)
+TOOL = (300.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def status_turn(xyzabc) -> tuple[str, str]:
+    """S and T of the front, elbow-up, non-flipped solution (S 'B010') for a BASE target."""
+    from postproc.kinematics import load_robot, pose_from_xyzabc
+    from postproc.kinematics.frames import invert_transforms
+
+    robot = load_robot("kuka_kr210_2")
+    flange = pose_from_xyzabc(BASE) @ pose_from_xyzabc(xyzabc) @ invert_transforms(pose_from_xyzabc(TOOL))
+    q = robot.ik(flange)[0]
+    S, T = robot.status_turn(q)
+    return f"'B{int(S):03b}'", f"'B{int(T):06b}'"
+
+
 def write(folder: Path) -> None:
     pts = spiral()
     lines = [
@@ -62,8 +78,8 @@ def write(folder: Path) -> None:
         "  BAS (#INITMOV,0 )",
         "  ;ENDFOLD (BAS INI)",
         ";ENDFOLD (INI)",
-        "$BASE = {X 2432.5, Y 0, Z 300, A 0, B 0, C 180}",
-        "$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}",
+        "$BASE = {X %g, Y %g, Z %g, A %g, B %g, C %g}" % BASE,
+        "$TOOL = {X %g, Y %g, Z %g, A %g, B %g, C %g}" % TOOL,
         "$ORI_TYPE = #VAR",
         "PTP XHOME",
         "PTP XAPPROACH",
@@ -76,6 +92,10 @@ def write(folder: Path) -> None:
     lines += ["$VEL.CP = 0.2", "LIN XRETRACT", "PTP XHOME", "END", ""]
     (folder / "cone_spiral.src").write_text("\n".join(lines), newline="\r\n")
     x0, y0, _ = pts[0, :3]
+    approach = (round(x0, 3), round(y0, 3), -50.0, 90.0, -89.644, 90.0)
+    retract = (round(pts[-1, 0], 3), round(pts[-1, 1], 3), -50.0, 90.0, -89.494, 90.0)
+    s_a, t_a = status_turn(approach)
+    s_r, t_r = status_turn(retract)
     dat = [
         "&ACCESS RVP",
         "&REL 1",
@@ -85,8 +105,8 @@ def write(folder: Path) -> None:
         "DECL INT SUCCESS",
         ";ENDFOLD (EXTERNAL DECLARATIONS)",
         "DECL E6AXIS XHOME={A1 0.0,A2 -90.0,A3 90.0,A4 0.0,A5 0.0,A6 0.0,E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}",
-        f"DECL E6POS XAPPROACH={{X {x0:.3f},Y {y0:.3f},Z -50.0,A 90.0,B -89.644,C 90.0,S 'B010',T 'B000010',E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}",
-        f"DECL E6POS XRETRACT={{X {pts[-1, 0]:.3f},Y {pts[-1, 1]:.3f},Z -50.0,A 90.0,B -89.494,C 90.0,S 'B010',T 'B000010',E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}",
+        f"DECL E6POS XAPPROACH={{X {x0:.3f},Y {y0:.3f},Z -50.0,A 90.0,B -89.644,C 90.0,S {s_a},T {t_a},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}",
+        f"DECL E6POS XRETRACT={{X {retract[0]:.3f},Y {retract[1]:.3f},Z -50.0,A 90.0,B -89.494,C 90.0,E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}",
         "ENDDAT",
         "",
     ]

@@ -1,0 +1,100 @@
+"""The cell: what ties a program to a robot. TOOL and BASE frames and where they come from.
+
+Frames are KUKA X, Y, Z (mm), A, B, C (deg): ``tool2flange`` (the TCP in the flange
+frame; its X axis is the working direction) and ``base2robot`` (the program's BASE in
+the robot's base frame; ROBROOT = WORLD here). Sources, by precedence: what the program
+writes (``$TOOL = {...}``, ``$TOOL = TOOL_DATA[n]``), then the command line, with
+``TOOL_DATA[n]`` / ``BASE_DATA[n]`` from a ``$config.dat``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from postproc.errors import InputError
+from postproc.krl.ir import Aggregate, Assignment, Declaration
+
+FRAME_FIELDS = ("X", "Y", "Z", "A", "B", "C")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A KUKA frame (X, Y, Z mm; A, B, C deg) and a word on where it came from."""
+
+    xyzabc: tuple[float, float, float, float, float, float]
+    source: str
+
+    def as_array(self) -> np.ndarray:
+        return np.asarray(self.xyzabc, dtype=np.float64)
+
+
+NULL_FRAME = Frame((0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "$NULLFRAME")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """Frames known before the program runs: from the command line and a $config.dat."""
+
+    tool: Frame | None = None
+    base: Frame | None = None
+    tool_data: dict[int, Frame] = field(default_factory=dict)
+    base_data: dict[int, Frame] = field(default_factory=dict)
+
+
+def parse_frame_arg(text: str, what: str) -> Frame:
+    """``"X,Y,Z,A,B,C"`` (mm, deg) from the command line; fewer values are padded with 0."""
+    parts = [p.strip() for p in text.replace(";", ",").split(",") if p.strip()]
+    if not 1 <= len(parts) <= 6:
+        raise InputError(f"--{what} needs X,Y,Z,A,B,C (mm, degrees), got {text!r}")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"--{what} needs numbers X,Y,Z,A,B,C (mm, degrees), got {text!r}") from None
+    if not all(math.isfinite(v) and abs(v) < 1e7 for v in values):
+        raise InputError(f"--{what} values must be finite and below 1e7, got {text!r}")
+    values += [0.0] * (6 - len(values))
+    return Frame(tuple(values), f"--{what}")  # type: ignore[arg-type]
+
+
+def frame_from_aggregate(agg: Aggregate, source: str, span=None) -> Frame:
+    """A frame from ``{X .., Y .., Z .., A .., B .., C ..}``; missing fields are 0 (as KRL does
+    for a FRAME variable initialised from a partial aggregate)."""
+    nums = agg.numbers()
+    for f in agg.fields:
+        if f.name in FRAME_FIELDS and f.name not in nums:
+            raise InputError(f"{source}: frame field {f.name} is not a number", span)
+    values = tuple(float(nums.get(k, 0.0)) for k in FRAME_FIELDS)
+    for k, v in zip(FRAME_FIELDS, values):
+        if not math.isfinite(v) or abs(v) >= 1e7:
+            raise InputError(f"{source}: frame field {k} = {v} is not a usable number", span)
+    return Frame(values, source)  # type: ignore[arg-type]
+
+
+_DATA_RE = re.compile(r"^(TOOL_DATA|BASE_DATA)\[(\d+)\]$")
+
+
+def read_config_dat(path: str | Path) -> tuple[dict[int, Frame], dict[int, Frame]]:
+    """``TOOL_DATA[n]`` and ``BASE_DATA[n]`` from a ``$config.dat`` (declarations or assignments)."""
+    from postproc.krl import parse_file
+
+    program = parse_file(path)
+    tools: dict[int, Frame] = {}
+    bases: dict[int, Frame] = {}
+    for st in program.statements:
+        entries: list[tuple[str, object, object]] = []
+        if isinstance(st, Assignment):
+            entries.append((st.target, st.value, st.span))
+        elif isinstance(st, Declaration):
+            for item in st.items:
+                entries.append((f"{item.name.upper()}{item.dims}", item.value, st.span))
+        for target, value, span in entries:
+            m = _DATA_RE.match(target)
+            if m and isinstance(value, Aggregate):
+                frame = frame_from_aggregate(value, f"{Path(path).name} line {span.line} {target}")
+                (tools if m.group(1) == "TOOL_DATA" else bases)[int(m.group(2))] = frame
+    return tools, bases

@@ -1,0 +1,333 @@
+"""configure: all IK solutions -> one configuration per point for the whole path.
+
+A *chain* is a PTP point (or the program's first point) followed by the LIN / CIRC /
+spline points that continue from it: inside a chain the controller keeps its
+configuration, so one IK branch holds for the whole chain and every joint moves
+continuously (A4 and A6 are unwrapped through their ±360° turns). A chain's *state*
+is its branch and the turn (±360°) of each axis whose range exceeds a full turn.
+
+Per chain, vectorized over its points: a state is valid when every point is
+reachable, stays inside the joint limits shrunk by the margin, and no joint jumps
+by more than ``flip_deg`` between neighbouring points (a flip the controller will
+not make). The program's S and T restrict the state of chains that start with a
+PTP. Dynamic programming over chains then picks the valid states with the least
+joint travel (time-weighted: Σ |Δq_j| / vmax_j), linear in the number of points.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from postproc.toolpath import (
+    FLAG_FLIP,
+    FLAG_JOINT_LIMIT,
+    FLAG_STATUS,
+    FLAG_UNREACHABLE,
+    Toolpath,
+)
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class ConfigureSettings:
+    """Limits margin (deg), the largest joint step between neighbouring points of a chain
+    that is not a flip (deg), and the KUKA S bit-2 rule."""
+
+    margin_deg: float = 1.0
+    flip_deg: float = 30.0
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A finding at a source line: ``flag`` (a FLAG_* bit), a message, and its severity."""
+
+    line: int
+    flag: int
+    message: str
+    error: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class Configuration:
+    """The chosen joints (N, 6) rad, IK branch (N,), KUKA S and T (N,), chain index (N,),
+    flag bits (N,) and the problems found (refusals among them)."""
+
+    joints: np.ndarray
+    branch: np.ndarray
+    status: np.ndarray
+    turn: np.ndarray
+    chain: np.ndarray
+    flags: np.ndarray
+    problems: tuple[Problem, ...] = field(default=())
+
+    @property
+    def ok(self) -> bool:
+        return not any(p.error for p in self.problems)
+
+
+def chains_of(toolpath: Toolpath) -> np.ndarray:
+    """Chain index (N,) of every point: a new chain starts at each non-continuous motion."""
+    n = len(toolpath)
+    starts = ~toolpath.continuous.copy()
+    if n:
+        starts[0] = True
+    return np.cumsum(starts) - 1
+
+
+def all_solutions(robot, toolpath: Toolpath) -> np.ndarray:
+    """IK solutions (N, 8, 6) rad; joint targets fill the branches their S allows, NaN elsewhere."""
+    n = len(toolpath)
+    k = robot.n_branches
+    sol = np.full((n, k, robot.n_axes), np.nan)
+    joint = toolpath.is_joint
+    cart = ~joint
+    if cart.any():
+        sol[cart] = robot.ik(toolpath.flange2robot[cart])
+    if joint.any():
+        q = toolpath.joint_target[joint][:, : robot.n_axes]
+        S, _ = robot.status_turn(q)
+        match = robot.branches_matching_status(S)  # (M, k)
+        sol[np.flatnonzero(joint)[:, None], np.arange(k)[None, :]] = np.where(match[:, :, None], q[:, None, :], np.nan)
+    return sol
+
+
+def _wrapped_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Largest joint difference of a and b (..., n) modulo full turns, rad; inf where NaN."""
+    d = np.abs(np.mod(a - b + math.pi, TWO_PI) - math.pi).max(axis=-1)
+    return np.where(np.isnan(d), np.inf, d)
+
+
+def _track_wrist(sol: np.ndarray, chain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Follow the wrist continuously through A5 = 0 inside each chain.
+
+    Branch b and b ^ 4 are the two wrist solutions (θ4 ± π, −θ5, θ6 ± π) of one arm
+    configuration. Passing A5 = 0 on a continuous path moves the robot from one to the
+    other without any jump, so inside a chain a state follows whichever of the pair is
+    nearer to its previous joints. By symmetry the swap at point i is the same for b
+    and b ^ 4, so the parity is a cumulative XOR along the chain, vectorized.
+    Returns the tracked solutions (N, B, n) and the branch index each one is (N, B).
+    """
+    n, nb, _ = sol.shape
+    idx = np.broadcast_to(np.arange(nb), (n, nb)).copy()
+    if nb != 8 or n < 2:
+        return sol, idx
+    partner = np.arange(nb) ^ 4
+    same = _wrapped_distance(sol[1:], sol[:-1])  # (N-1, B)
+    swap_d = _wrapped_distance(sol[1:, partner], sol[:-1])
+    swap = np.zeros((n, nb), dtype=np.int64)
+    swap[1:] = swap_d < same
+    swap[np.r_[True, chain[1:] != chain[:-1]]] = 0  # a chain starts on its own branch
+    csum = np.cumsum(swap, axis=0)
+    starts = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
+    lens = np.diff(np.r_[starts, n])
+    base = np.repeat(csum[starts], lens, axis=0)
+    parity = (csum - base) % 2
+    idx = np.where(parity == 1, partner[None, :], idx)
+    tracked = np.take_along_axis(sol, idx[:, :, None], axis=1)
+    return tracked, idx
+
+
+def _turn_offsets(robot) -> np.ndarray:
+    """(K, n) offsets in multiples of 2π for axes whose range exceeds one turn."""
+    span = robot.limits_rad[:, 1] - robot.limits_rad[:, 0]
+    choices = [(-1, 0, 1) if s > TWO_PI else (0,) for s in span]
+    return np.array(list(itertools.product(*choices)), dtype=np.float64) * TWO_PI
+
+
+def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = ConfigureSettings()) -> Configuration:
+    n = len(toolpath)
+    nax = robot.n_axes
+    sol = all_solutions(robot, toolpath)  # (N, B, n)
+    nb = sol.shape[1]
+    chain = chains_of(toolpath)
+    if n == 0:
+        empty = np.zeros((0,), dtype=np.int64)
+        return Configuration(np.zeros((0, nax)), empty, empty, empty, empty, empty)
+    n_chains = int(chain[-1]) + 1
+    starts = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
+    ends = np.r_[starts[1:], n] - 1
+
+    sol, used_branch = _track_wrist(sol, chain)
+    finite = np.isfinite(sol).all(axis=2)  # (N, B)
+    filled = np.where(np.isfinite(sol), sol, 0.0)
+    unwrapped = np.unwrap(filled, axis=0)
+    # each chain starts at the solver's value (inside the limits where possible)
+    shift = (unwrapped[starts] - filled[starts])  # (C, B, n)
+    unwrapped -= np.repeat(shift, ends - starts + 1, axis=0)
+
+    # per chain and branch: reachable everywhere, joint range, largest step
+    bad_count = np.add.reduceat((~finite).astype(np.int64), starts, axis=0)  # (C, B)
+    qmin = np.minimum.reduceat(unwrapped, starts, axis=0)  # (C, B, n)
+    qmax = np.maximum.reduceat(unwrapped, starts, axis=0)
+    step = np.zeros_like(unwrapped)
+    step[1:] = np.abs(np.diff(unwrapped, axis=0))
+    step[starts] = 0.0
+    step[~finite] = 0.0
+    max_step = np.maximum.reduceat(step, starts, axis=0).max(axis=2)  # (C, B)
+    travel = np.add.reduceat((step / robot.vmax_rad).max(axis=2), starts, axis=0)  # (C, B) seconds, synchronous
+
+    offsets = _turn_offsets(robot)  # (K, n)
+    margin = math.radians(settings.margin_deg)
+    lo = robot.limits_rad[:, 0] + margin
+    hi = robot.limits_rad[:, 1] - margin
+    # (C, B, K): every point of the chain inside the limits with this turn offset
+    in_limits = np.all(
+        (qmin[:, :, None, :] + offsets[None, None] >= lo) & (qmax[:, :, None, :] + offsets[None, None] <= hi), axis=3
+    )
+    reachable = bad_count == 0
+    no_flip = max_step <= math.radians(settings.flip_deg)
+    valid = in_limits & reachable[:, :, None] & no_flip[:, :, None]
+
+    # the program's S and T at chain starts (PTP motions)
+    S_prog = toolpath.status[starts]
+    T_prog = toolpath.turn[starts]
+    status_ok = np.ones((n_chains, nb), dtype=bool)
+    has_s = S_prog >= 0
+    if has_s.any():
+        status_ok[has_s] = robot.branches_matching_status(S_prog[has_s])
+    turn_ok = np.ones((n_chains, nb, offsets.shape[0]), dtype=bool)
+    has_t = T_prog >= 0
+    if has_t.any():
+        q0 = filled[starts[has_t]][:, :, None, :] + offsets[None, None]  # (Ct, B, K, n)
+        bits = (T_prog[has_t][:, None] >> np.arange(nax)[None, :]) & 1  # (Ct, n)
+        axis_numbers = np.asarray(robot.axis_numbers) - 1
+        bits = (T_prog[has_t][:, None] >> axis_numbers[None, :]) & 1
+        negative = q0 < 0
+        turn_ok[has_t] = np.all(negative == bits[:, None, None, :].astype(bool), axis=3)
+    allowed = valid & status_ok[:, :, None] & turn_ok
+
+    # dynamic programming over chains; states (branch, offset) flattened
+    n_states = nb * offsets.shape[0]
+    start_q = filled[starts][:, :, None, :] + offsets[None, None]  # (C, B, K, n)
+    end_q = unwrapped[ends][:, :, None, :] + offsets[None, None]
+    start_q = start_q.reshape(n_chains, n_states, nax)
+    end_q = end_q.reshape(n_chains, n_states, nax)
+    allowed_f = allowed.reshape(n_chains, n_states)
+    intra = np.repeat(travel[:, :, None], offsets.shape[0], axis=2).reshape(n_chains, n_states)
+    inv_v = 1.0 / robot.vmax_rad
+    choice = np.full(n_chains, -1, dtype=np.int64)
+    problems: list = []
+    flags = np.zeros(n, dtype=np.int64)
+
+    # Solve segment by segment: a chain without any allowed state breaks the path;
+    # it is reported and the DP restarts after it, so every broken chain is named.
+    cost = None
+    back: list[np.ndarray | None] = []
+    idx_prev = None
+    segments: list[tuple[int, int]] = []
+    seg_start = 0
+    for c in range(n_chains):
+        idx = np.flatnonzero(allowed_f[c])
+        if idx.size == 0:
+            if cost is not None:
+                segments.append((seg_start, c))
+            back.append(None)
+            cost, idx_prev = None, None
+            seg_start = c + 1
+            _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings)
+            continue
+        here = intra[c, idx]
+        if cost is None:
+            cost = here.copy()
+            back.append(np.full(idx.size, -1))
+        else:
+            dq = np.abs(start_q[c, idx][None, :, :] - end_q[c - 1, idx_prev][:, None, :])  # (P, Q, n)
+            trans = (dq * inv_v).max(axis=2)
+            total = cost[:, None] + trans
+            best = np.argmin(total, axis=0)
+            cost = total[best, np.arange(idx.size)] + here
+            back.append(idx_prev[best])
+        idx_prev = idx
+        back[-1] = (back[-1], idx)
+    if cost is not None:
+        segments.append((seg_start, n_chains))
+        last_cost = cost
+    # backtrack each segment
+    for a, b in segments:
+        # the last chain of the segment picks its cheapest state; earlier ones follow the pointers
+        prev_state = None
+        for c in range(b - 1, a - 1, -1):
+            entry = back[c]
+            pointers, idx = entry
+            if prev_state is None:
+                costs = _segment_end_cost(c, b, last_cost if b == n_chains else None, idx)
+                k = int(np.argmin(costs))
+                state = int(idx[k])
+            else:
+                state = prev_state
+                k = int(np.flatnonzero(idx == state)[0])
+            choice[c] = state
+            prev_state = int(pointers[k]) if pointers[k] >= 0 else None
+    # chains that broke get their most reachable branch, for the report only
+    for c in np.flatnonzero(choice < 0):
+        b = int(np.argmax((~np.isfinite(sol[starts[c] : ends[c] + 1]).any(axis=2)).sum(axis=0)))
+        choice[c] = b * offsets.shape[0] + int(np.flatnonzero((offsets == 0).all(axis=1))[0])
+
+    branch_c = choice // offsets.shape[0]
+    offset_c = offsets[choice % offsets.shape[0]]  # (C, n)
+    lens = ends - starts + 1
+    state_branch = np.repeat(branch_c, lens)
+    joints = unwrapped[np.arange(n), state_branch] + np.repeat(offset_c, lens, axis=0)
+    joints[~finite[np.arange(n), state_branch]] = np.nan
+    branch = used_branch[np.arange(n), state_branch]
+    S, T = robot.status_turn(np.where(np.isfinite(joints), joints, 0.0))
+    return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
+
+
+def _segment_end_cost(c, b, cost, idx):
+    if cost is not None and len(cost) == len(idx):
+        return cost
+    return np.zeros(len(idx))
+
+
+def _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings):
+    """Name the first offending line of a chain that has no allowed state, and why."""
+    s, e = int(starts[c]), int(ends[c])
+    lines = toolpath.line[s : e + 1]
+    unreachable = ~finite[s : e + 1].any(axis=1)
+    if unreachable.any():
+        flags[s : e + 1][unreachable] |= FLAG_UNREACHABLE
+        bad_lines = sorted(set(lines[unreachable].tolist()))
+        for ln in bad_lines:
+            problems.append(_P(ln, FLAG_UNREACHABLE, "unreachable: no inverse kinematics solution (out of reach)"))
+        return
+    if not reachable[c].any():
+        # each point has solutions, but no branch reaches the whole chain
+        first_bad = int(np.argmax(~finite[s : e + 1].all(axis=1)))
+        flags[s + first_bad] |= FLAG_FLIP
+        problems.append(_P(int(lines[first_bad]), FLAG_FLIP, "no single configuration reaches this continuous path: it needs a configuration change the controller will not make inside LIN/CIRC motions"))
+        return
+    if not (reachable[c] & no_flip[c]).any():
+        flags[s : e + 1] |= 0
+        # find the first large step on the most reachable branch
+        b = int(np.argmax(reachable[c]))
+        q = np.unwrap(sol[s : e + 1, b], axis=0)
+        jump = np.abs(np.diff(q, axis=0)).max(axis=1) > math.radians(settings.flip_deg)
+        k = int(np.argmax(jump)) + 1 if jump.any() else 0
+        flags[s + k] |= FLAG_FLIP
+        problems.append(_P(int(lines[k]), FLAG_FLIP, f"flip: a joint would jump by more than {settings.flip_deg:g}° between neighbouring points (a wrist or shoulder singularity on a continuous path)"))
+        return
+    if not (valid[c]).any():
+        b = int(np.argmax(reachable[c] & no_flip[c]))
+        q = np.unwrap(sol[s : e + 1, b], axis=0)
+        margin = math.radians(settings.margin_deg)
+        lo = robot.limits_rad[:, 0] + margin
+        hi = robot.limits_rad[:, 1] - margin
+        out = (q < lo) | (q > hi)
+        k = int(np.argmax(out.any(axis=1)))
+        j = int(np.argmax(out[k]))
+        flags[s : e + 1][out.any(axis=1)] |= FLAG_JOINT_LIMIT
+        name = robot.joint_names[j]
+        problems.append(_P(int(lines[k]), FLAG_JOINT_LIMIT, f"joint limit: {name} = {math.degrees(q[k, j]):.3f}° is outside [{math.degrees(lo[j]):.3f}°, {math.degrees(hi[j]):.3f}°] (limits with a {settings.margin_deg:g}° margin) in every configuration that follows the path"))
+        return
+    flags[s] |= FLAG_STATUS
+    problems.append(_P(int(lines[0]), FLAG_STATUS, f"the programmed S {int(toolpath.status[s])} / T {int(toolpath.turn[s])} cannot be met within the joint limits"))
+
+
+def _P(line, flag, message):
+    return Problem(int(line), flag, message, True)

@@ -1,0 +1,490 @@
+"""extract: Program (+ its .dat) + Cell -> Toolpath.
+
+Walks the statements in source order (control flow is not executed: a CAM program is
+taken as written) and keeps the state the controller keeps: $TOOL, $BASE, $VEL.CP,
+$APO.CDIS, $ORI_TYPE, FDAT_ACT. Targets come from inline aggregates (MotionTable rows,
+vectorized per run), from declared points (``DECL E6POS XP1 = {...}`` in the .dat or
+the .src, ``P[3] = {...}``), or relative offsets (``LIN_REL``). Missing fields of a
+partial Cartesian aggregate keep the previous target's value, as the controller does.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from postproc.cell import NULL_FRAME, Cell, Frame, frame_from_aggregate
+from postproc.errors import InputError, Span as ErrorSpan
+from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, xyzabc_from_pose
+from postproc.krl.ir import (
+    APPROX_KINDS,
+    AXIS_FIELDS,
+    CART_FIELDS,
+    MASK_AXIS,
+    MASK_S,
+    MASK_T,
+    MOTION_KINDS,
+    Aggregate,
+    Assignment,
+    BitString,
+    Declaration,
+    EnumValue,
+    Expr,
+    Motion,
+    MotionRows,
+    Program,
+    Verbatim,
+)
+from postproc.krl.source import line_text
+from postproc.toolpath import ORI_TYPES, REF_DECL, REF_INLINE, REF_NONE, REF_ROW, Toolpath
+
+POINT_TYPES = {"E6POS", "POS", "FRAME", "E6AXIS", "AXIS"}
+CONTINUOUS_KINDS = {"LIN", "CIRC", "LIN_REL", "CIRC_REL", "SLIN", "SCIRC", "SLIN_REL", "SCIRC_REL", "SPL"}
+MAX_COORD = 1e6  # mm or degrees: anything larger is a broken number, not a target
+_DATA_REF = re.compile(r"^(TOOL_DATA|BASE_DATA)\[\s*(\d+)\s*\]$", re.IGNORECASE)
+_BAS_CALL = re.compile(r"^BAS\s*\(\s*#(\w+)\s*(?:,\s*([^)]*?))?\s*\)$", re.IGNORECASE)
+
+
+@dataclass
+class _State:
+    tool: Frame | None
+    base: Frame | None
+    vel_cp: float = 2.0  # m/s: KUKA's default $VEL.CP after BAS(#INITMOV)
+    approx_dist: float = 0.0
+    ori_type: int = 0
+    fdat: str | None = None
+    xyzabc: np.ndarray | None = None  # previous Cartesian target in BASE
+    q: np.ndarray | None = None  # previous joint target (rad), when it was one
+
+
+def _err(program: Program, span, message: str) -> InputError:
+    if span is None:
+        return InputError(f"{program.path}: {message}")
+    return InputError(message, ErrorSpan(program.path, span.line, span.column, line_text(program.text, span.line)))
+
+
+class _Symbols:
+    """Declared points by upper-case name: (aggregate, program, span, type)."""
+
+    def __init__(self, programs: list[Program]):
+        self.points: dict[str, tuple[Aggregate, Program, object, str]] = {}
+        self.structs: dict[str, tuple[Aggregate, Program]] = {}
+        for prog in programs:
+            for st in prog.statements:
+                if isinstance(st, Declaration):
+                    for item in st.items:
+                        if isinstance(item.value, Aggregate):
+                            key = item.name.upper()
+                            if st.type_name in POINT_TYPES:
+                                self.points[key] = (item.value, prog, st.span, st.type_name)
+                            else:
+                                self.structs[key] = (item.value, prog)
+                elif isinstance(st, Assignment) and isinstance(st.value, Aggregate) and "[" in st.target:
+                    self.points.setdefault(st.target, (st.value, prog, st.span, ""))
+
+
+def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
+    """The Toolpath of ``programs[0]`` (the .src); ``programs[1:]`` (its .dat) hold declarations.
+
+    Raises InputError (exit 2) for targets that cannot be resolved, frames nobody gave,
+    numbers that are not finite, and a .dat whose DEFDAT does not match the DEF.
+    """
+    src = programs[0]
+    _check_dat_matches(programs)
+    symbols = _Symbols(programs)
+    state = _State(cell.tool, cell.base)
+    tools: list[Frame] = []
+    bases: list[Frame] = []
+    symbol_names: list[str] = []
+    chunks: list[dict[str, np.ndarray]] = []
+
+    def frame_id(frames: list[Frame], frame: Frame) -> int:
+        for i, f in enumerate(frames):
+            if f == frame:
+                return i
+        frames.append(frame)
+        return len(frames) - 1
+
+    def need_frames(span, kind: str) -> tuple[int, int]:
+        if state.tool is None:
+            raise _err(src, span, f"{kind} motion without a TOOL: give --tool X,Y,Z,A,B,C or set $TOOL in the program")
+        if state.base is None:
+            raise _err(src, span, f"{kind} motion without a BASE: give --base X,Y,Z,A,B,C or set $BASE in the program")
+        return frame_id(tools, state.tool), frame_id(bases, state.base)
+
+    for index, st in enumerate(src.statements):
+        if isinstance(st, Assignment):
+            _assign(src, st, state, cell, symbols)
+        elif isinstance(st, Verbatim) and st.kind == "call" and st.name == "BAS":
+            _bas_call(src, st, state, cell, symbols)
+        elif isinstance(st, MotionRows):
+            chunks.append(_rows_chunk(src, st, state, need_frames, robot))
+        elif isinstance(st, Motion):
+            chunk = _motion_chunk(src, index, st, state, need_frames, symbols, symbol_names, robot)
+            if chunk is not None:
+                chunks.append(chunk)
+    if not chunks:
+        n = 0
+        cols = {k: np.zeros((0,) + shape, dtype=dt) for k, (shape, dt) in _COLUMNS.items()}
+    else:
+        cols = {k: np.concatenate([c[k] for c in chunks]) for k in _COLUMNS}
+        n = len(cols["line"])
+    tool_T = np.stack([pose_from_xyzabc(f.as_array()) for f in tools]) if tools else np.zeros((0, 4, 4))
+    base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
+    flange = np.full((n, 4, 4), np.nan)
+    cart = np.isnan(cols["joint_target"][:, 0])
+    if n:
+        if cart.any():
+            target_T = pose_from_xyzabc(cols["target"][cart])
+            flange[cart] = base_T[cols["base_id"][cart]] @ target_T @ invert_transforms(tool_T[cols["tool_id"][cart]])
+        if (~cart).any():
+            flange[~cart] = robot.fk(cols["joint_target"][~cart])
+    return Toolpath(
+        line=cols["line"],
+        kind=cols["kind"],
+        continuous=cols["continuous"],
+        target=cols["target"],
+        joint_target=cols["joint_target"],
+        aux=cols["aux"],
+        tool_id=cols["tool_id"],
+        base_id=cols["base_id"],
+        tools=tuple(tools),
+        bases=tuple(bases),
+        flange2robot=flange,
+        vel_cp=cols["vel_cp"],
+        approx=cols["approx"],
+        ori_type=cols["ori_type"],
+        status=cols["status"],
+        turn=cols["turn"],
+        ref_kind=cols["ref_kind"],
+        ref=cols["ref"],
+        symbols=tuple(symbol_names),
+    )
+
+
+_COLUMNS = {
+    "line": ((), np.int64),
+    "kind": ((), np.int8),
+    "continuous": ((), bool),
+    "target": ((6,), np.float64),
+    "joint_target": ((6,), np.float64),
+    "aux": ((6,), np.float64),
+    "tool_id": ((), np.int64),
+    "base_id": ((), np.int64),
+    "vel_cp": ((), np.float64),
+    "approx": ((), np.int8),
+    "ori_type": ((), np.int8),
+    "status": ((), np.int64),
+    "turn": ((), np.int64),
+    "ref_kind": ((), np.int8),
+    "ref": ((), np.int64),
+}
+
+
+def _check_dat_matches(programs: list[Program]) -> None:
+    src = programs[0]
+    def_name = next((s.name for s in src.statements if isinstance(s, Verbatim) and s.kind == "def"), None)
+    for dat in programs[1:]:
+        head = next((s for s in dat.statements if isinstance(s, Verbatim) and s.kind in ("defdat", "def")), None)
+        if head is None or head.kind != "defdat":
+            raise _err(dat, head.span if head else None, "the .dat file holds no DEFDAT")
+        if def_name is not None and head.name.upper() != def_name.upper():
+            raise _err(
+                dat, head.span,
+                f"DEFDAT {head.name} does not match the program's DEF {def_name} in {src.path}",
+            )
+
+
+def _frame_value(src: Program, st: Assignment, which: str, cell: Cell, symbols: _Symbols) -> Frame:
+    v = st.value
+    where = f"{src.path.rsplit('/', 1)[-1]} line {st.span.line}"
+    if isinstance(v, Aggregate):
+        return frame_from_aggregate(v, f"{where} ${which}", st.span)
+    if isinstance(v, Expr):
+        text = "".join(v.text.split()).upper()
+        if text == "$NULLFRAME":
+            return Frame(NULL_FRAME.xyzabc, f"{where} $NULLFRAME")
+        m = _DATA_REF.match(text)
+        if m:
+            return _data_frame(src, st.span, m.group(1).upper(), int(m.group(2)), cell)
+        if text in symbols.points:
+            agg = symbols.points[text][0]
+            return frame_from_aggregate(agg, f"{where} {text}", st.span)
+    raise _err(src, st.span, f"cannot resolve ${which} = {getattr(v, 'text', v)}: give the frame inline, as TOOL_DATA[n]/BASE_DATA[n] with --config, or on the command line")
+
+
+def _data_frame(src: Program, span, table: str, n: int, cell: Cell) -> Frame:
+    data = cell.tool_data if table == "TOOL_DATA" else cell.base_data
+    if n == 0 and table == "BASE_DATA":
+        return Frame(NULL_FRAME.xyzabc, "BASE_DATA[0] ($NULLFRAME)")
+    if n not in data:
+        hint = "give a $config.dat with --config" if not data else f"the config file has {table}{sorted(data)}"
+        raise _err(src, span, f"the program selects {table}[{n}], which nobody gave: {hint}")
+    return data[n]
+
+
+def _assign(src: Program, st: Assignment, state: _State, cell: Cell, symbols: _Symbols) -> None:
+    t = st.target
+    if t == "$TOOL":
+        state.tool = _frame_value(src, st, "TOOL", cell, symbols)
+    elif t == "$BASE":
+        state.base = _frame_value(src, st, "BASE", cell, symbols)
+    elif t == "$VEL.CP":
+        if isinstance(st.value, (int, float)) and not isinstance(st.value, bool):
+            v = float(st.value)
+            if not (0.0 < v < 100.0):
+                raise _err(src, st.span, f"$VEL.CP = {v} m/s is not a usable speed")
+            state.vel_cp = v
+    elif t == "$APO.CDIS":
+        if isinstance(st.value, (int, float)) and not isinstance(st.value, bool):
+            state.approx_dist = float(st.value)
+    elif t == "$ORI_TYPE":
+        if isinstance(st.value, EnumValue) and st.value.name in ORI_TYPES:
+            state.ori_type = ORI_TYPES.index(st.value.name)
+    elif t == "FDAT_ACT":
+        if isinstance(st.value, Expr):
+            state.fdat = "".join(st.value.text.split()).upper()
+
+
+def _bas_call(src: Program, st: Verbatim, state: _State, cell: Cell, symbols: _Symbols) -> None:
+    """``BAS(#TOOL, n)``, ``BAS(#BASE, n)``, and the inline forms' ``BAS(#PTP_PARAMS, ...)``
+    / ``BAS(#CP_PARAMS, ...)`` that take TOOL_NO / BASE_NO from FDAT_ACT."""
+    m = _BAS_CALL.match(src.text[st.span.start : st.span.end].strip())
+    if not m:
+        return
+    what = m.group(1).upper()
+    arg = (m.group(2) or "").strip()
+    if what in ("TOOL", "BASE") and arg.isdigit():
+        frame = _data_frame(src, st.span, f"{what}_DATA", int(arg), cell)
+        if what == "TOOL":
+            state.tool = frame
+        else:
+            state.base = frame
+    elif what in ("PTP_PARAMS", "CP_PARAMS", "SPLINE_PARAMS") and state.fdat in symbols.structs:
+        fdat = symbols.structs[state.fdat][0]
+        tool_no, base_no = fdat.get("TOOL_NO"), fdat.get("BASE_NO")
+        if isinstance(tool_no, int):
+            state.tool = _data_frame(src, st.span, "TOOL_DATA", tool_no, cell)
+        if isinstance(base_no, int):
+            state.base = _data_frame(src, st.span, "BASE_DATA", base_no, cell)
+
+
+def _check_finite(src: Program, span, values: np.ndarray, lines: np.ndarray | None = None) -> None:
+    bad = ~np.isfinite(values) | (np.abs(values) >= MAX_COORD)
+    bad &= ~np.isnan(values) if lines is not None else bad
+    if bad.any():
+        if lines is not None:
+            row = int(np.argmax(bad.any(axis=1)))
+            line = int(lines[row])
+            col = line_text(src.text, line)
+            raise InputError(
+                f"target value {values[row][bad[row]][0]} is not a usable number (finite, below {MAX_COORD:g})",
+                ErrorSpan(src.path, line, len(col) - len(col.lstrip()) + 1, col),
+            )
+        raise _err(src, span, f"target value is not a usable number (finite, below {MAX_COORD:g})")
+
+
+def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot) -> dict[str, np.ndarray]:
+    t = src.motions
+    sl = slice(st.first, st.stop)
+    n = st.stop - st.first
+    mask = t.mask[sl].astype(np.int64)
+    values = t.values[sl, :6].copy()
+    lines = t.line[sl].astype(np.int64)
+    first_span = _row_span(src, st.first)
+    tool_id, base_id = need_frames(first_span, MOTION_KINDS[int(t.kind[st.first])])
+    _check_finite(src, first_span, np.where(np.isnan(values), 0.0, values), lines)
+    axis = (mask & MASK_AXIS) != 0
+    kinds = t.kind[sl]
+    rel = np.isin(kinds, [MOTION_KINDS.index(k) for k in ("PTP_REL", "LIN_REL", "SPTP_REL", "SLIN_REL")])
+    target = np.full((n, 6), np.nan)
+    joint = np.full((n, 6), np.nan)
+    if axis.any():
+        if rel[axis].any():
+            r = int(np.flatnonzero(axis & rel)[0])
+            raise _err(src, _row_span(src, st.first + r), "PTP_REL with axis values is not supported: write the axis target")
+        full_axis = (mask[axis] & 0x3F) == 0x3F
+        if not full_axis.all():
+            r = int(np.flatnonzero(axis)[np.flatnonzero(~full_axis)[0]])
+            if state.q is None:
+                raise _err(src, _row_span(src, st.first + r), "a partial axis target needs the previous joints: write A1..A6")
+        joint[axis] = np.radians(values[axis])
+    cart = ~axis
+    if cart.any():
+        # forward-fill missing Cartesian fields from the previous Cartesian target
+        filled = values.copy()
+        filled[axis] = np.nan
+        start = state.xyzabc
+        for j in range(6):
+            col = filled[:, j]
+            have = ~np.isnan(col)
+            have[axis] = False
+            idx = np.where(have, np.arange(n), -1)
+            np.maximum.accumulate(idx, out=idx)
+            fill = np.where(idx >= 0, col[np.maximum(idx, 0)], start[j] if start is not None else np.nan)
+            filled[:, j] = np.where(np.isnan(col), fill, col)
+        if rel.any():
+            filled = _apply_relative(src, st, filled, rel, values, state)
+        missing = cart & np.isnan(filled).any(axis=1)
+        if missing.any():
+            r = int(np.flatnonzero(missing)[0])
+            raise _err(src, _row_span(src, st.first + r), "the first Cartesian target must give X, Y, Z, A, B and C")
+        target[cart] = filled[cart]
+    # the state after this chunk
+    last = n - 1
+    if axis[last]:
+        state.q = joint[last].copy()
+        state.xyzabc = None if not cart.any() else state.xyzabc
+    else:
+        state.xyzabc = target[last].copy()
+        state.q = None
+    status = np.where(mask & MASK_S, t.status[sl], -1).astype(np.int64)
+    turn = np.where(mask & MASK_T, t.turn[sl], -1).astype(np.int64)
+    kind_names = [MOTION_KINDS[k] for k in range(len(MOTION_KINDS))]
+    continuous = np.isin(kinds, [kind_names.index(k) for k in CONTINUOUS_KINDS])
+    return {
+        "line": lines,
+        "kind": kinds.astype(np.int8),
+        "continuous": continuous,
+        "target": target,
+        "joint_target": joint,
+        "aux": np.full((n, 6), np.nan),
+        "tool_id": np.full(n, tool_id),
+        "base_id": np.full(n, base_id),
+        "vel_cp": np.full(n, state.vel_cp),
+        "approx": t.approx[sl].astype(np.int8),
+        "ori_type": np.full(n, state.ori_type, dtype=np.int8),
+        "status": status,
+        "turn": turn,
+        "ref_kind": np.full(n, REF_ROW, dtype=np.int8),
+        "ref": np.arange(st.first, st.stop, dtype=np.int64),
+    }
+
+
+def _apply_relative(src, st, filled, rel, values, state) -> np.ndarray:
+    """``LIN_REL`` rows in a table run: offsets in BASE from the previous target (sequential)."""
+    out = filled.copy()
+    prev = state.xyzabc
+    for r in range(len(out)):
+        if rel[r]:
+            if prev is None:
+                raise _err(src, _row_span(src, st.first + r), "a relative motion needs a previous Cartesian target")
+            d = np.where(np.isnan(values[r]), 0.0, values[r])
+            out[r] = _relative_target(prev, d, "BASE")
+        prev = out[r]
+    return out
+
+
+def _relative_target(prev: np.ndarray, delta: np.ndarray, frame: str) -> np.ndarray:
+    """The target ``delta`` (X..C, mm/deg) away from ``prev``: in the TOOL frame (``#TOOL``:
+    T_prev · T_delta) or in BASE (default: position offset in BASE axes, rotation
+    applied in BASE axes about the TCP: R_delta · R_prev)."""
+    T_prev = pose_from_xyzabc(prev)
+    T_d = pose_from_xyzabc(delta)
+    if frame == "TOOL":
+        T = T_prev @ T_d
+    else:
+        T = np.eye(4)
+        T[:3, :3] = T_d[:3, :3] @ T_prev[:3, :3]
+        T[:3, 3] = T_prev[:3, 3] + T_d[:3, 3]
+    return xyzabc_from_pose(T)
+
+
+def _row_span(src: Program, row: int):
+    from postproc.krl.ir import Span
+
+    start = int(src.motions.start[row])
+    line = int(src.motions.line[row])
+    col = start - (src.text.rfind("\n", 0, start) + 1) + 1
+    return Span(line, col, start, int(src.motions.end[row]))
+
+
+def _resolve(src: Program, span, value, symbols: _Symbols, symbol_names: list[str]):
+    """(aggregate, ref_kind, ref) of a motion target."""
+    if isinstance(value, Aggregate):
+        return value, REF_INLINE, -1
+    if isinstance(value, Expr):
+        name = "".join(value.text.split()).upper()
+        if name in ("$POS_ACT", "$AXIS_ACT", "$POS_RET", "$AXIS_RET"):
+            return None, REF_NONE, -1
+        if name in symbols.points:
+            if name not in symbol_names:
+                symbol_names.append(name)
+            return symbols.points[name][0], REF_DECL, symbol_names.index(name)
+        raise _err(src, span, f"cannot resolve the target {value.text!r}: it is not a point declared in the program or its .dat")
+    raise _err(src, span, "this motion's target is not a point")
+
+
+def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, symbol_names, robot):
+    agg, ref_kind, ref = _resolve(src, st.span, st.target, symbols, symbol_names)
+    if agg is None:
+        return None  # a motion to where the robot already is: no new point
+    tool_id, base_id = need_frames(st.span, st.kind)
+    if ref_kind == REF_INLINE:
+        ref = index
+    nums = agg.numbers()
+    for k, v in nums.items():
+        if not math.isfinite(v) or abs(v) >= MAX_COORD:
+            raise _err(src, st.span, f"target field {k} = {v} is not a usable number")
+    target = np.full(6, np.nan)
+    joint = np.full(6, np.nan)
+    is_axis = any(k in nums for k in AXIS_FIELDS)
+    aux = np.full(6, np.nan)
+    if is_axis:
+        if st.kind.endswith("_REL"):
+            raise _err(src, st.span, f"{st.kind} with axis values is not supported: write the axis target")
+        q = np.array([nums.get(k, np.nan) for k in AXIS_FIELDS])
+        if np.isnan(q).any():
+            if state.q is None:
+                raise _err(src, st.span, "a partial axis target needs the previous joints: write A1..A6")
+            q = np.where(np.isnan(q), np.degrees(state.q), q)
+        joint = np.radians(q)
+        state.q = joint.copy()
+    else:
+        given = np.array([nums.get(k, np.nan) for k in CART_FIELDS])
+        if st.kind.endswith("_REL"):
+            if state.xyzabc is None:
+                raise _err(src, st.span, "a relative motion needs a previous Cartesian target")
+            target = _relative_target(state.xyzabc, np.where(np.isnan(given), 0.0, given), st.rel_frame or "BASE")
+        else:
+            prev = state.xyzabc
+            target = np.where(np.isnan(given), prev if prev is not None else np.nan, given)
+            if np.isnan(target).any():
+                raise _err(src, st.span, "the first Cartesian target must give X, Y, Z, A, B and C")
+        if st.aux is not None:
+            aux_agg, _, _ = _resolve(src, st.span, st.aux, symbols, symbol_names)
+            an = aux_agg.numbers() if aux_agg is not None else {}
+            aux_given = np.array([an.get(k, np.nan) for k in CART_FIELDS])
+            if st.kind.endswith("_REL"):
+                aux = _relative_target(state.xyzabc, np.where(np.isnan(aux_given), 0.0, aux_given), "BASE")
+            else:
+                aux = np.where(np.isnan(aux_given), state.xyzabc if state.xyzabc is not None else np.nan, aux_given)
+        state.xyzabc = target.copy()
+        state.q = None
+    status = int(nums["S"]) if "S" in nums else -1
+    turn = int(nums["T"]) if "T" in nums else -1
+    approx = APPROX_KINDS.index(st.approx[-1]) if st.approx else 0
+    one = lambda v, dt=np.int64: np.array([v], dtype=dt)  # noqa: E731
+    return {
+        "line": one(st.span.line),
+        "kind": one(MOTION_KINDS.index(st.kind), np.int8),
+        "continuous": one(st.kind in CONTINUOUS_KINDS, bool),
+        "target": target[None, :],
+        "joint_target": joint[None, :],
+        "aux": aux[None, :],
+        "tool_id": one(tool_id),
+        "base_id": one(base_id),
+        "vel_cp": one(state.vel_cp, np.float64),
+        "approx": one(approx, np.int8),
+        "ori_type": one(state.ori_type, np.int8),
+        "status": one(status),
+        "turn": one(turn),
+        "ref_kind": one(ref_kind, np.int8),
+        "ref": one(ref),
+    }
+
+
+__all__ = ["extract", "CONTINUOUS_KINDS", "BitString"]

@@ -1,0 +1,247 @@
+"""The convert pipeline: files in, stages in order, files out. Also the Python API.
+
+    result = postproc.convert("part.src", robot="kuka_kr210_2", tool="300,0,0,0,0,0")
+
+Stages are pure (``extract``, ``configure``, ``check``, ``write_krl``, ``report``); this
+module reads the inputs and writes the outputs, atomically: every output is written to
+a temporary file in the output folder and renamed into place only when all stages
+passed, so after any error no output file exists.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from postproc import __version__
+from postproc.cell import Cell, Frame, parse_frame_arg, read_config_dat
+from postproc.check import CheckResult, CheckSettings, check
+from postproc.configure import Configuration, ConfigureSettings, Problem, configure
+from postproc.errors import EXIT_FINDINGS, EXIT_OK, InputError
+from postproc.extract import extract
+from postproc.kinematics import Robot, load_robot
+from postproc.krl import Program, emit_bytes, parse_file
+from postproc.krl.ir import Verbatim
+from postproc.toolpath import FLAG_STATUS, Toolpath
+from postproc.write_krl import KRL_NAME_MAX, emit_edits
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Check thresholds and margins (degrees, millimetres); see CheckSettings."""
+
+    margin_deg: float = 1.0
+    wrist_deg: float = 2.0
+    shoulder_mm: float = 50.0
+    elbow_deg: float = 2.0
+    sample_mm: float = 5.0
+    sample_deg: float = 1.0
+    flip_deg: float = 30.0
+    strict: bool = False
+
+    def check_settings(self) -> CheckSettings:
+        return CheckSettings(self.wrist_deg, self.shoulder_mm, self.elbow_deg, self.margin_deg, self.sample_mm, self.sample_deg, self.flip_deg)
+
+    def configure_settings(self) -> ConfigureSettings:
+        return ConfigureSettings(self.margin_deg, self.flip_deg)
+
+
+@dataclass(frozen=True, eq=False)
+class ConvertResult:
+    """Everything a conversion produced. ``status``: 'written', 'refused' or 'checked';
+    ``exit_code``: 0 clean, 1 findings; ``outputs``: the files written."""
+
+    version: str
+    program_path: str
+    robot: Robot
+    toolpath: Toolpath
+    configuration: Configuration
+    check: CheckResult
+    problems: tuple[Problem, ...]
+    settings: Settings
+    status: str
+    exit_code: int
+    outputs: tuple[str, ...] = ()
+    texts: dict[str, bytes] = field(default_factory=dict)
+
+    def settings_dict(self) -> dict:
+        return asdict(self.settings)
+
+    @property
+    def errors(self) -> list[Problem]:
+        return [p for p in self.problems if p.error]
+
+    @property
+    def warnings(self) -> list[Problem]:
+        return [p for p in self.problems if not p.error]
+
+
+def find_dat(src: Path) -> Path | None:
+    """The .dat beside a .src (same stem, any case of the extension)."""
+    for candidate in src.parent.glob(src.stem + ".*"):
+        if candidate.suffix.lower() == ".dat" and candidate.stem == src.stem:
+            return candidate
+    return None
+
+
+def load_programs(path: str | Path) -> list[Program]:
+    """The program and its .dat (when there is one), parsed."""
+    src = Path(path)
+    if not src.is_file():
+        raise InputError(f"cannot read {path}: no such file")
+    programs = [parse_file(src)]
+    dat = find_dat(src) if src.suffix.lower() != ".dat" else None
+    if dat is not None:
+        programs.append(parse_file(dat))
+    return programs
+
+
+def make_cell(tool=None, base=None, config=None) -> Cell:
+    def as_frame(v, what):
+        if v is None or isinstance(v, Frame):
+            return v
+        if isinstance(v, str):
+            return parse_frame_arg(v, what)
+        values = [float(x) for x in v]
+        return parse_frame_arg(",".join(repr(x) for x in values), what)
+
+    tool_data: dict[int, Frame] = {}
+    base_data: dict[int, Frame] = {}
+    if config is not None:
+        if not Path(config).is_file():
+            raise InputError(f"cannot read the config file {config}: no such file")
+        tool_data, base_data = read_config_dat(config)
+    return Cell(as_frame(tool, "tool"), as_frame(base, "base"), tool_data, base_data)
+
+
+def prepare(program_path, robot, tool=None, base=None, config=None, settings: Settings = Settings()):
+    """Parse, extract and configure: ``(robot, toolpath, configuration)``."""
+    robot_model, _, toolpath, configuration = _prepare(program_path, robot, tool, base, config, settings)
+    return robot_model, toolpath, configuration
+
+
+def _prepare(program_path, robot, tool, base, config, settings: Settings):
+    robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
+    programs = load_programs(program_path)
+    cell = make_cell(tool, base, config)
+    toolpath = extract(programs, cell, robot_model)
+    configuration = configure(robot_model, toolpath, settings.configure_settings())
+    return robot_model, programs, toolpath, configuration
+
+
+def _header(robot: Robot, toolpath: Toolpath, settings: Settings) -> list[str]:
+    def frame_text(f: Frame) -> str:
+        return "{" + ", ".join(f"{k} {v:g}" for k, v in zip("XYZABC", f.xyzabc)) + "} (" + f.source + ")"
+
+    lines = [f";* converted by postproc {__version__} for {robot.name} ({robot.id})"]
+    for f in toolpath.tools:
+        lines.append(f";* tool {frame_text(f)}")
+    for f in toolpath.bases:
+        lines.append(f";* base {frame_text(f)}")
+    lines.append(
+        f";* checks: limits margin {settings.margin_deg:g} deg, wrist {settings.wrist_deg:g} deg, "
+        f"shoulder {settings.shoulder_mm:g} mm, elbow {settings.elbow_deg:g} deg, "
+        f"samples every {settings.sample_mm:g} mm / {settings.sample_deg:g} deg"
+    )
+    return lines
+
+
+def _name_problems(programs: list[Program]) -> list[Problem]:
+    out = []
+    for prog in programs:
+        for st in prog.statements:
+            if isinstance(st, Verbatim) and st.kind in ("def", "defdat", "deffct") and len(st.name) > KRL_NAME_MAX:
+                out.append(Problem(st.span.line, 0, f"the name {st.name} is longer than KRL's {KRL_NAME_MAX} characters", True))
+    return out
+
+
+def convert(
+    program_path,
+    robot,
+    *,
+    tool=None,
+    base=None,
+    config=None,
+    outdir: str | Path = "out",
+    report: str | Path | None = None,
+    settings: Settings = Settings(),
+    write: bool = True,
+    force: bool = False,
+) -> ConvertResult:
+    """Convert one KRL program; with ``write=False`` it only checks (``postproc check``).
+
+    Raises InputError (exit 2) for malformed input; findings are in the result."""
+    robot_model, programs, toolpath, configuration = _prepare(program_path, robot, tool, base, config, settings)
+    checked = check(robot_model, toolpath, configuration, settings.check_settings())
+    problems = list(checked.problems) + _name_problems(programs)
+    src_path = Path(program_path)
+    outputs: list[Path] = []
+    texts: dict[str, bytes] = {}
+    if write:
+        out = Path(outdir)
+        outputs = [out / Path(p.path).name for p in programs]
+        for target, prog in zip(outputs, programs):
+            if target.resolve() == Path(prog.path).resolve():
+                raise InputError(f"the output {target} would overwrite the input: choose another -o folder")
+            if target.exists() and not force:
+                raise InputError(f"{target} exists: use --force to write over it")
+        emitted = emit_edits(programs, toolpath, configuration.status, configuration.turn, _header(robot_model, toolpath, settings))
+        problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
+        for target, prog, edits in zip(outputs, programs, emitted.edits):
+            texts[str(target)] = emit_bytes(prog, list(edits))
+    problems.sort(key=lambda p: (p.line, not p.error, p.flag))
+    refuse = any(p.error for p in problems) or (settings.strict and problems)
+    if not write:
+        status, code = "checked", EXIT_FINDINGS if problems else EXIT_OK
+    elif refuse:
+        status, code = "refused", EXIT_FINDINGS
+    else:
+        status, code = "written", EXIT_OK
+    result = ConvertResult(
+        __version__, str(src_path), robot_model, toolpath, configuration, checked, tuple(problems), settings,
+        status, code, tuple(str(p) for p in outputs) if status == "written" else (), texts,
+    )
+    files: dict[Path, bytes] = {}
+    if status == "written":
+        files.update({Path(k): v for k, v in texts.items()})
+    if report is not None:
+        from postproc.report import report_json
+
+        files[Path(report)] = report_json(result).encode()
+    write_atomically(files)
+    return result
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_atomically(files: dict[Path, bytes]) -> None:
+    """Write every file to a temporary name beside it, then rename all into place."""
+    temps: list[tuple[str, Path]] = []
+    try:
+        for path, data in files.items():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            temps.append((tmp, path))
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.chmod(tmp, 0o666 & ~_umask())
+        for tmp, path in temps:
+            os.replace(tmp, path)
+        temps = []
+    finally:
+        for tmp, _ in temps:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+
+
+__all__ = ["ConvertResult", "Settings", "convert", "load_programs", "prepare", "np"]

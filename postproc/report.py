@@ -1,0 +1,108 @@
+"""report: the JSON report of a conversion, documented in docs/report.md.
+
+Numbers are written with 6 decimals (mm and degrees); NaN becomes null.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from postproc.krl.ir import APPROX_KINDS, MOTION_KINDS
+from postproc.toolpath import flag_names
+
+REPORT_FORMAT = 1
+
+
+def _r(x: float | None) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    if not math.isfinite(x):
+        return None
+    return round(x, 6)
+
+
+def _frame(frame) -> dict:
+    return {"xyzabc": [_r(v) for v in frame.xyzabc], "source": frame.source}
+
+
+def build_report(result) -> dict:
+    """The report of a ``postproc.pipeline.ConvertResult``."""
+    tp = result.toolpath
+    cfg = result.configuration
+    chk = result.check
+    robot = result.robot
+    joints_deg = np.round(np.degrees(cfg.joints), 6)
+    motions = []
+    flags = chk.flags
+    for i in range(len(tp)):
+        motions.append(
+            {
+                "line": int(tp.line[i]),
+                "kind": MOTION_KINDS[int(tp.kind[i])],
+                "approx": APPROX_KINDS[int(tp.approx[i])] or None,
+                "target": None if tp.is_joint[i] else [_r(v) for v in tp.target[i]],
+                "joints_deg": [None if not math.isfinite(v) else float(v) for v in joints_deg[i]],
+                "status": int(cfg.status[i]),
+                "turn": int(cfg.turn[i]),
+                "branch": int(cfg.branch[i]),
+                "vel_cp": _r(tp.vel_cp[i]),
+                "flags": flag_names(int(flags[i])),
+                "margins": {
+                    "wrist_deg": _r(chk.wrist_deg[i]),
+                    "shoulder_mm": _r(chk.shoulder_mm[i]),
+                    "elbow_deg": _r(chk.elbow_deg[i]),
+                    "limit_deg": _r(chk.limit_margin_deg[i]),
+                },
+                "tool": int(tp.tool_id[i]),
+                "base": int(tp.base_id[i]),
+            }
+        )
+    counts: dict[str, int] = {}
+    for i in range(16):
+        bit = 1 << i
+        names = flag_names(bit)
+        if names:
+            counts[names[0]] = int(np.count_nonzero(flags & bit))
+    problems = [
+        {"line": p.line, "severity": "error" if p.error else "warning", "flag": (flag_names(p.flag) or ["other"])[0], "message": p.message}
+        for p in result.problems
+    ]
+    return {
+        "format": REPORT_FORMAT,
+        "postproc": result.version,
+        "program": result.program_path,
+        "outputs": list(result.outputs),
+        "robot": {"id": robot.id, "name": robot.name},
+        "tools": [_frame(f) for f in tp.tools],
+        "bases": [_frame(f) for f in tp.bases],
+        "settings": result.settings_dict(),
+        "summary": {
+            "status": result.status,
+            "motions": len(tp),
+            "samples_checked": int(chk.samples),
+            "errors": sum(1 for p in result.problems if p.error),
+            "warnings": sum(1 for p in result.problems if not p.error),
+            "flags": counts,
+            "min_margins": {
+                "wrist_deg": _r(np.nanmin(chk.wrist_deg)) if len(tp) and np.isfinite(chk.wrist_deg).any() else None,
+                "shoulder_mm": _r(np.nanmin(chk.shoulder_mm)) if len(tp) and np.isfinite(chk.shoulder_mm).any() else None,
+                "elbow_deg": _r(np.nanmin(chk.elbow_deg)) if len(tp) and np.isfinite(chk.elbow_deg).any() else None,
+                "limit_deg": _r(np.nanmin(chk.limit_margin_deg)) if len(tp) and np.isfinite(chk.limit_margin_deg).any() else None,
+            },
+        },
+        "problems": problems,
+        "motions": motions,
+    }
+
+
+def report_json(result) -> str:
+    """The report as text: indented, with one line per motion (large programs stay readable)."""
+    doc = build_report(result)
+    motions = doc.pop("motions")
+    head = json.dumps(doc, indent=1)
+    rows = ",\n".join("  " + json.dumps(m, separators=(",", ":")) for m in motions)
+    return head[:-2] + ',\n "motions": [\n' + rows + ("\n" if rows else "") + " ]\n}\n"

@@ -1,0 +1,151 @@
+"""emit stage: the corrected KRL program, as a minimal change of the input.
+
+- A header comment after the DEF line names postproc, the robot and the settings.
+- S and T are written where KUKA evaluates them: the Cartesian targets of PTP motions,
+  inline or in their E6POS / POS declarations (in the form the file uses, binary
+  ``'B010'`` inline by default, decimal in .dat files unless the file writes binary).
+- Targets are rewritten only where a later stage changed them (``new_targets``).
+- Every other byte stays as it was.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from postproc.krl.emit import Edit, aggregate_edits, format_status, row_target_edits
+from postproc.krl.ir import MASK_S, MASK_T, MOTION_KINDS, Aggregate, Motion, Program, Verbatim
+from postproc.toolpath import REF_DECL, REF_INLINE, REF_ROW, Toolpath
+
+PTP_KINDS = {MOTION_KINDS.index(k) for k in ("PTP", "SPTP")}
+KRL_NAME_MAX = 24
+
+
+@dataclass(frozen=True)
+class EmitResult:
+    """Edits per input program (same order as given) and problems found while emitting."""
+
+    edits: tuple[tuple[Edit, ...], ...]
+    conflicts: tuple[tuple[int, str], ...]  # (line, message)
+
+
+def _eol(text: str) -> str:
+    return "\r\n" if "\r\n" in text[:10000] else "\n"
+
+
+def header_edit(program: Program, header_lines: list[str]) -> Edit | None:
+    """Insert comment lines right after the DEF line."""
+    head = next((s for s in program.statements if isinstance(s, Verbatim) and s.kind in ("def", "defdat")), None)
+    if head is None:
+        return None
+    eol = _eol(program.text)
+    pos = program.text.find("\n", head.span.end)
+    if pos < 0:
+        return Edit(len(program.text), len(program.text), eol + eol.join(header_lines))
+    return Edit(pos + 1, pos + 1, "".join(f"{line}{eol}" for line in header_lines))
+
+
+def _st_insert(agg_end_brace: int, s: int, t: int, binary: bool) -> Edit:
+    text = f", S {format_status(s, binary, 3)}, T {format_status(t, binary, 6)}" if binary else f",S {s},T {t}"
+    return Edit(agg_end_brace, agg_end_brace, text)
+
+
+def _aggregate_st_edits(program: Program, agg: Aggregate, s: int, t: int, prefer_binary: bool) -> list[Edit]:
+    have = {f.name for f in agg.fields}
+    if "S" in have or "T" in have:
+        values = {}
+        if "S" in have:
+            values["S"] = s
+        if "T" in have:
+            values["T"] = t
+        return [e for e in aggregate_edits(agg, values) if program.text[e.start : e.end] != e.text]
+    last = max(f.end for f in agg.fields)
+    brace = program.text.index("}", last)
+    # E6POS declarations carry E1..E6 after C: put S and T right after C, as KSS writes them
+    c_field = next((f for f in agg.fields if f.name == "C"), None)
+    at = c_field.end if c_field is not None else brace
+    return [_st_insert(at, s, t, prefer_binary)]
+
+
+def emit_edits(
+    programs: list[Program],
+    toolpath: Toolpath,
+    status: np.ndarray,
+    turn: np.ndarray,
+    header_lines: list[str],
+    new_targets: np.ndarray | None = None,
+) -> EmitResult:
+    """Edits for ``programs`` (the .src first, then its .dat) that write the chosen S/T of
+    PTP motions and, where given, new targets (N, 6) mm/deg in BASE (NaN rows unchanged)."""
+    src = programs[0]
+    edits: list[list[Edit]] = [[] for _ in programs]
+    conflicts: list[tuple[int, str]] = []
+    h = header_edit(src, header_lines)
+    if h is not None:
+        edits[0].append(h)
+    ptp = np.isin(toolpath.kind, list(PTP_KINDS)) & ~toolpath.is_joint
+    uses_binary = "'B" in src.text or "'b" in src.text
+
+    # table rows
+    row_sel = toolpath.ref_kind == REF_ROW
+    rows = toolpath.ref[row_sel]
+    if rows.size:
+        values = np.full((rows.size, 12), np.nan)
+        if new_targets is not None:
+            values[:, :6] = new_targets[row_sel]
+        st_rows = ptp[row_sel]
+        s_new = np.where(st_rows, status[row_sel], -1)
+        t_new = np.where(st_rows, turn[row_sel], -1)
+        edits[0].extend(row_target_edits(src, rows, values, status=s_new, turn=t_new))
+        # PTP rows written without S/T get them inserted
+        table = src.motions
+        missing = st_rows & ((table.mask[rows] & (MASK_S | MASK_T)) == 0)
+        for k in np.flatnonzero(missing).tolist():
+            r = int(rows[k])
+            brace = src.text.rindex("}", int(table.start[r]), int(table.end[r]))
+            edits[0].append(_st_insert(brace, int(s_new[k]), int(t_new[k]), True))
+
+    # structured inline motions
+    for i in np.flatnonzero((toolpath.ref_kind == REF_INLINE) & ptp).tolist():
+        st = src.statements[int(toolpath.ref[i])]
+        assert isinstance(st, Motion)
+        if isinstance(st.target, Aggregate):
+            edits[0].extend(_aggregate_st_edits(src, st.target, int(status[i]), int(turn[i]), True))
+
+    # declared points: one S/T per declaration; a point used with two configurations is a conflict
+    wanted: dict[int, tuple[int, int, int]] = {}
+    for i in np.flatnonzero((toolpath.ref_kind == REF_DECL) & ptp).tolist():
+        sym = int(toolpath.ref[i])
+        st_pair = (int(status[i]), int(turn[i]))
+        if sym in wanted and wanted[sym][:2] != st_pair:
+            conflicts.append((int(toolpath.line[i]), f"point {toolpath.symbols[sym]} is used with S/T {wanted[sym][:2]} and {st_pair}"))
+            continue
+        wanted[sym] = (*st_pair, i)
+    if wanted:
+        decls = _declarations(programs)
+        for sym, (s, t, i) in wanted.items():
+            name = toolpath.symbols[sym]
+            found = decls.get(name)
+            if found is None:
+                continue
+            p_index, agg = found
+            prog = programs[p_index]
+            binary = ("'B" in prog.text or "'b" in prog.text) if p_index > 0 else uses_binary
+            edits[p_index].extend(_aggregate_st_edits(prog, agg, s, t, binary))
+    return EmitResult(tuple(tuple(e) for e in edits), tuple(conflicts))
+
+
+def _declarations(programs: list[Program]) -> dict[str, tuple[int, Aggregate]]:
+    from postproc.krl.ir import Assignment, Declaration
+
+    out: dict[str, tuple[int, Aggregate]] = {}
+    for p_index, prog in enumerate(programs):
+        for st in prog.statements:
+            if isinstance(st, Declaration):
+                for item in st.items:
+                    if isinstance(item.value, Aggregate):
+                        out.setdefault(item.name.upper(), (p_index, item.value))
+            elif isinstance(st, Assignment) and isinstance(st.value, Aggregate):
+                out.setdefault(st.target, (p_index, st.value))
+    return out
