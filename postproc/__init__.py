@@ -12,6 +12,11 @@ from postproc.errors import FindingsError, InputError, PostprocError  # noqa: E4
 
 __all__ = ["FindingsError", "InputError", "PostprocError", "__version__"]
 
+from postproc.pipeline import ConvertResult as Result  # noqa: E402
+from postproc.pipeline import Settings, convert  # noqa: E402
+
+__all__ += ["Result", "Settings", "convert"]
+
 try:  # the kinematics stage re-exports its API here
     from postproc.kinematics import Robot, load_robot  # noqa: F401
 

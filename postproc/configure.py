@@ -31,6 +31,7 @@ from postproc.toolpath import (
 )
 
 TWO_PI = 2.0 * math.pi
+T_ZERO_DEG = 1e-3  # |axis| below this counts as 0 when matching the program's T
 
 
 @dataclass(frozen=True)
@@ -194,11 +195,13 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     has_t = T_prog >= 0
     if has_t.any():
         q0 = filled[starts[has_t]][:, :, None, :] + offsets[None, None]  # (Ct, B, K, n)
-        bits = (T_prog[has_t][:, None] >> np.arange(nax)[None, :]) & 1  # (Ct, n)
         axis_numbers = np.asarray(robot.axis_numbers) - 1
         bits = (T_prog[has_t][:, None] >> axis_numbers[None, :]) & 1
         negative = q0 < 0
-        turn_ok[has_t] = np.all(negative == bits[:, None, None, :].astype(bool), axis=3)
+        # An axis within 0.001° of 0 meets either T bit: targets written with 3 or 4 decimals
+        # move the joints by ~1e-4°, so a joint taught at 0 comes back as ±1e-5°.
+        on_zero = np.abs(q0) < math.radians(T_ZERO_DEG)
+        turn_ok[has_t] = np.all((negative == bits[:, None, None, :].astype(bool)) | on_zero, axis=3)
     allowed = valid & status_ok[:, :, None] & turn_ok
 
     # dynamic programming over chains; states (branch, offset) flattened
@@ -265,7 +268,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
             prev_state = int(pointers[k]) if pointers[k] >= 0 else None
     # chains that broke get their most reachable branch, for the report only
     for c in np.flatnonzero(choice < 0):
-        b = int(np.argmax((~np.isfinite(sol[starts[c] : ends[c] + 1]).any(axis=2)).sum(axis=0)))
+        b = int(np.argmax(finite[starts[c] : ends[c] + 1].sum(axis=0)))
         choice[c] = b * offsets.shape[0] + int(np.flatnonzero((offsets == 0).all(axis=1))[0])
 
     branch_c = choice // offsets.shape[0]
@@ -276,6 +279,13 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     joints[~finite[np.arange(n), state_branch]] = np.nan
     branch = used_branch[np.arange(n), state_branch]
     S, T = robot.status_turn(np.where(np.isfinite(joints), joints, 0.0))
+    # S and T the program gave and that were met stay as written (bits the rules do not
+    # define, such as S bit 4, and T bits of axes at 0 are kept)
+    honoured = np.zeros(n, dtype=bool)
+    honoured[starts] = choice >= 0
+    honoured &= ~toolpath.continuous | (np.arange(n) == 0)
+    S = np.where(honoured & (toolpath.status >= 0), toolpath.status, S)
+    T = np.where(honoured & (toolpath.turn >= 0), toolpath.turn, T)
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
 
 

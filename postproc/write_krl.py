@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from postproc.krl.emit import Edit, aggregate_edits, format_status, row_target_edits
-from postproc.krl.ir import MASK_S, MASK_T, MOTION_KINDS, Aggregate, Motion, Program, Verbatim
+from postproc.krl.ir import MASK_S, MASK_T, MOTION_KINDS, Aggregate, BitString, Motion, Program, Verbatim
 from postproc.toolpath import REF_DECL, REF_INLINE, REF_ROW, Toolpath
 
 PTP_KINDS = {MOTION_KINDS.index(k) for k in ("PTP", "SPTP")}
@@ -52,14 +52,18 @@ def _st_insert(agg_end_brace: int, s: int, t: int, binary: bool) -> Edit:
 
 
 def _aggregate_st_edits(program: Program, agg: Aggregate, s: int, t: int, prefer_binary: bool) -> list[Edit]:
-    have = {f.name for f in agg.fields}
+    have = {f.name: f for f in agg.fields}
     if "S" in have or "T" in have:
-        values = {}
-        if "S" in have:
-            values["S"] = s
-        if "T" in have:
-            values["T"] = t
-        return [e for e in aggregate_edits(agg, values) if program.text[e.start : e.end] != e.text]
+        values = {k: v for k, v in (("S", s), ("T", t)) if k in have}
+        out = [e for e in aggregate_edits(agg, values) if program.text[e.start : e.end] != e.text]
+        binary = isinstance(next(iter(have[k] for k in ("S", "T") if k in have)).value, BitString)
+        if "T" not in have:  # the missing one goes beside the other, in the same form
+            out.append(Edit(have["S"].end, have["S"].end, f",T {format_status(t, binary, 6)}"))
+        elif "S" not in have:
+            start = program.text.rindex(",", 0, have["T"].start) + 1
+            at = start + (len(program.text[start : have["T"].start]) - len(program.text[start : have["T"].start].lstrip()))
+            out.append(Edit(at, at, f"S {format_status(s, binary, 3)},"))
+        return out
     last = max(f.end for f in agg.fields)
     brace = program.text.index("}", last)
     # E6POS declarations carry E1..E6 after C: put S and T right after C, as KSS writes them

@@ -22,6 +22,7 @@ def test_golden(case: Path, tmp_path: Path, update_golden: bool) -> None:
     want = expected_of(case)
     assert got.exit_code == want.exit_code
     assert got.stdout.decode(errors="replace") == want.stdout.decode(errors="replace")
+    assert got.stderr.decode(errors="replace") == want.stderr.decode(errors="replace")
     assert sorted(got.files) == sorted(want.files)
     for rel in want.files:
         assert got.files[rel] == want.files[rel], f"{rel} differs from the golden file"
