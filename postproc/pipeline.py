@@ -15,8 +15,6 @@ import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from postproc import __version__
 from postproc.cell import Cell, Frame, parse_frame_arg, read_config_dat
 from postproc.check import CheckResult, CheckSettings, check
@@ -172,20 +170,49 @@ def convert(
     write: bool = True,
     force: bool = False,
 ) -> ConvertResult:
-    """Convert one KRL program; with ``write=False`` it only checks (``postproc check``).
+    """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
 
     Raises InputError (exit 2) for malformed input; findings are in the result."""
-    robot_model, programs, toolpath, configuration = _prepare(program_path, robot, tool, base, config, settings)
+    programs = load_programs(program_path)
+    return convert_programs(
+        programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
+        settings=settings, write=write, force=force, source_path=str(program_path),
+    )
+
+
+def convert_programs(
+    programs: list[Program],
+    robot,
+    *,
+    tool=None,
+    base=None,
+    config=None,
+    outdir: str | Path = "out",
+    report: str | Path | None = None,
+    settings: Settings = Settings(),
+    write: bool = True,
+    force: bool = False,
+    source_path: str | None = None,
+    input_paths: tuple[str, ...] | None = None,
+) -> ConvertResult:
+    """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
+    named after ``Program.path``. ``input_paths`` are the files the output must not replace
+    (default: the programs' paths)."""
+    robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
+    cell = make_cell(tool, base, config)
+    toolpath = extract(programs, cell, robot_model)
+    configuration = configure(robot_model, toolpath, settings.configure_settings())
     checked = check(robot_model, toolpath, configuration, settings.check_settings())
     problems = list(checked.problems) + _name_problems(programs)
-    src_path = Path(program_path)
+    src_path = source_path or programs[0].path
+    protected = [Path(p).resolve() for p in (input_paths if input_paths is not None else [p.path for p in programs])]
     outputs: list[Path] = []
     texts: dict[str, bytes] = {}
     if write:
         out = Path(outdir)
         outputs = [out / Path(p.path).name for p in programs]
-        for target, prog in zip(outputs, programs):
-            if target.resolve() == Path(prog.path).resolve():
+        for target in outputs:
+            if target.resolve() in protected:
                 raise InputError(f"the output {target} would overwrite the input: choose another -o folder")
             if target.exists() and not force:
                 raise InputError(f"{target} exists: use --force to write over it")
@@ -244,4 +271,4 @@ def write_atomically(files: dict[Path, bytes]) -> None:
                 pass
 
 
-__all__ = ["ConvertResult", "Settings", "convert", "load_programs", "prepare", "np"]
+__all__ = ["ConvertResult", "Settings", "convert", "convert_programs", "load_programs", "prepare"]
