@@ -169,14 +169,18 @@ def convert(
     settings: Settings = Settings(),
     write: bool = True,
     force: bool = False,
+    max_lines: int | None = None,
+    max_bytes: int | None = None,
 ) -> ConvertResult:
     """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
+    ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
 
     Raises InputError (exit 2) for malformed input; findings are in the result."""
     programs = load_programs(program_path)
     return convert_programs(
         programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
         settings=settings, write=write, force=force, source_path=str(program_path),
+        max_lines=max_lines, max_bytes=max_bytes,
     )
 
 
@@ -194,6 +198,8 @@ def convert_programs(
     force: bool = False,
     source_path: str | None = None,
     input_paths: tuple[str, ...] | None = None,
+    max_lines: int | None = None,
+    max_bytes: int | None = None,
 ) -> ConvertResult:
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
@@ -220,6 +226,8 @@ def convert_programs(
         problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
         for target, prog, edits in zip(outputs, programs, emitted.edits):
             texts[str(target)] = emit_bytes(prog, list(edits))
+        if max_lines is not None or max_bytes is not None:
+            texts, outputs = _split(programs, outputs, texts, max_lines, max_bytes, force, protected)
     problems.sort(key=lambda p: (p.line, not p.error, p.flag))
     refuse = any(p.error for p in problems) or (settings.strict and problems)
     if not write:
@@ -241,6 +249,31 @@ def convert_programs(
         files[Path(report)] = report_json(result).encode()
     write_atomically(files)
     return result
+
+
+def _split(programs, outputs, texts, max_lines, max_bytes, force, protected):
+    """Replace the emitted .src by a main program and its parts when it exceeds the limits."""
+    from postproc.krl import parse_bytes
+    from postproc.split import split_program
+
+    src_out = outputs[0]
+    emitted_src = parse_bytes(texts[str(src_out)], str(src_out))
+    emitted_dat = parse_bytes(texts[str(outputs[1])], str(outputs[1])) if len(outputs) > 1 else None
+    files = split_program(emitted_src, emitted_dat, max_lines, max_bytes)
+    if files is None:
+        return texts, outputs
+    new_texts = dict(texts)
+    new_outputs = list(outputs)
+    for f in files:
+        target = src_out.parent / f.name
+        if target.resolve() in protected:
+            raise InputError(f"the output {target} would overwrite the input: choose another -o folder")
+        if target.exists() and not force and str(target) not in texts:
+            raise InputError(f"{target} exists: use --force to write over it")
+        new_texts[str(target)] = f.data
+        if target not in new_outputs:
+            new_outputs.append(target)
+    return new_texts, new_outputs
 
 
 def _umask() -> int:

@@ -36,6 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_common(p)
     p.add_argument("-o", "--outdir", default="out", metavar="OUTDIR", help="output folder (default ./out)")
     p.add_argument("--force", action="store_true", help="write over existing output files")
+    p.add_argument("--max-lines", type=int, metavar="N", help="split into a main program calling parts of at most N lines (KRC4: 1400, KRC2: 2500)")
+    p.add_argument("--max-bytes", type=int, metavar="N", help="split into parts of at most N bytes")
     p.set_defaults(func=run)
 
 
@@ -49,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
     result = convert(
         args.program, args.robot, tool=args.tool, base=args.base, config=args.config,
         outdir=args.outdir, report=args.report, settings=settings_of(args), force=args.force,
+        max_lines=args.max_lines, max_bytes=args.max_bytes,
     )
     print_problems(result, sys.stderr)
     n = len(result.toolpath)

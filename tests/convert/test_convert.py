@@ -205,3 +205,33 @@ def test_config_dat_frames(tmp_path: Path, capsys) -> None:
     plain = postproc.convert(SAMPLES / "wrist_pass.src", ROBOT, write=False)
     assert np.allclose(with_config.configuration.joints, plain.configuration.joints)
     assert "TOOL_DATA[1]" in with_config.toolpath.tools[0].source
+
+
+def test_split_into_parts(tmp_path: Path) -> None:
+    src = copy_sample(tmp_path, "cone_spiral.src", "cone_spiral.dat")
+    result = postproc.convert(src, ROBOT, outdir=tmp_path / "out", max_lines=1000)
+    names = sorted(Path(p).name for p in result.outputs)
+    assert names == sorted(["cone_spiral.src", "cone_spiral.dat"] + [f"cone_spiral_{k}.{e}" for k in (1, 2, 3) for e in ("src", "dat")])
+    main_prog = parse_file(tmp_path / "out" / "cone_spiral.src")
+    lines_total = 0
+    motions = 0
+    for k in (1, 2, 3):
+        part = tmp_path / "out" / f"cone_spiral_{k}.src"
+        text = part.read_text()
+        assert text.count("\n") <= 1000
+        assert f"cone_spiral_{k}( )" in main_prog.text
+        motions += parse_file(part).motion_count()
+        lines_total += text.count("\n")
+    # every motion is in exactly one part, in order; the parts' points resolve from their own .dat
+    assert motions + main_prog.motion_count() == len(result.toolpath)
+    # a part's declared points resolve from its own .dat (frames come from the main program)
+    part1 = prepare(tmp_path / "out" / "cone_spiral_1.src", ROBOT, tool="300,0,0,0,0,0", base="2432.5,0,300,0,0,180")
+    assert len(part1[1]) > 900
+
+
+def test_split_respects_byte_limit(tmp_path: Path) -> None:
+    src = copy_sample(tmp_path, "cone_spiral.src", "cone_spiral.dat")
+    result = postproc.convert(src, ROBOT, outdir=tmp_path / "out", max_bytes=40_000)
+    parts = [p for p in result.outputs if Path(p).name.startswith("cone_spiral_") and p.endswith(".src")]
+    assert len(parts) >= 4
+    assert all(Path(p).stat().st_size <= 40_000 for p in parts)
