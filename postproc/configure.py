@@ -279,13 +279,19 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     joints[~finite[np.arange(n), state_branch]] = np.nan
     branch = used_branch[np.arange(n), state_branch]
     S, T = robot.status_turn(np.where(np.isfinite(joints), joints, 0.0))
-    # S and T the program gave and that were met stay as written (bits the rules do not
-    # define, such as S bit 4, and T bits of axes at 0 are kept)
-    honoured = np.zeros(n, dtype=bool)
-    honoured[starts] = choice >= 0
-    honoured &= ~toolpath.continuous | (np.arange(n) == 0)
-    S = np.where(honoured & (toolpath.status >= 0), toolpath.status, S)
-    T = np.where(honoured & (toolpath.turn >= 0), toolpath.turn, T)
+    # S bits the rules do not define (such as bit 4) stay as the program wrote them. T is
+    # always the chosen joints' own: where the program's T differs only for an axis within
+    # T_ZERO_DEG of 0, the controller would take the other turn of that axis, so it is rewritten.
+    given_s = toolpath.status >= 0
+    S = np.where(given_s, (toolpath.status & ~7) | (S & 7), S)
+    changed_t = (toolpath.turn >= 0) & (toolpath.turn != T) & ~toolpath.continuous & np.isfinite(joints).all(axis=1)
+    for i in np.flatnonzero(changed_t)[:50].tolist():
+        problems.append(Problem(
+            int(toolpath.line[i]), FLAG_STATUS,
+            f"T rewritten from {int(toolpath.turn[i])} to {int(T[i])}: an axis of this target lies within "
+            f"{T_ZERO_DEG:g}° of 0 on the side the program's T does not select",
+            False,
+        ))
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
 
 

@@ -25,6 +25,7 @@ from postproc.kinematics import Robot, load_robot
 from postproc.krl import Program, emit_bytes, parse_file
 from postproc.krl.ir import Verbatim
 from postproc.toolpath import FLAG_STATUS, Toolpath
+from postproc.verify import VerifySettings, verify
 from postproc.write_krl import KRL_NAME_MAX, emit_edits
 
 
@@ -226,6 +227,12 @@ def convert_programs(
         problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
         for target, prog, edits in zip(outputs, programs, emitted.edits):
             texts[str(target)] = emit_bytes(prog, list(edits))
+        if not any(p.error for p in problems):
+            problems += verify(
+                robot_model, [(str(t), texts[str(t)]) for t in outputs], cell,
+                toolpath.flange2robot, configuration.joints, toolpath.line,
+                VerifySettings(margin_deg=settings.margin_deg, flip_deg=settings.flip_deg),
+            )
         if max_lines is not None or max_bytes is not None:
             texts, outputs = _split(programs, outputs, texts, max_lines, max_bytes, force, protected)
     problems.sort(key=lambda p: (p.line, not p.error, p.flag))

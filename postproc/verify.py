@@ -1,0 +1,150 @@
+"""verify: an independent check of every emitted program before it is written.
+
+It re-parses the emitted text, resolves its targets with the same cell, solves the
+nominal IK itself and checks that the controller will run what the pipeline chose:
+
+- the same motions, in the same order, reaching the intended flange poses (position
+  within ``pos_tol_mm``, orientation compared as rotation matrices within ``rot_tol_rad``,
+  never as A, B, C values, which are ill-conditioned near B = ±90°);
+- PTP motions: the S and T written select the chosen joints; continuous motions: the
+  nominal solution nearest to the previous joints is the chosen one (no flip);
+- every joint inside its limits with the margin; no joint jump along continuous motions;
+- $VEL.CP within ``max_vel_cp``.
+
+Tolerances are above the rounding of the written numbers (4 decimals: 5e-5 mm and 5e-5°).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from postproc.cell import Cell
+from postproc.configure import Problem
+from postproc.extract import extract
+from postproc.krl import parse_bytes
+from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNREACHABLE
+
+TWO_PI = 2.0 * math.pi
+FLAG_VERIFY = 1 << 8
+
+
+@dataclass(frozen=True)
+class VerifySettings:
+    pos_tol_mm: float = 2e-3
+    rot_tol_rad: float = 2e-5
+    joint_tol_rad: float = math.radians(0.05)
+    margin_deg: float = 1.0
+    flip_deg: float = 30.0
+    max_vel_cp: float = 3.0  # m/s, KUKA's largest $VEL.CP
+
+
+def _rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    """Angle (rad) of Ra^T Rb, (N,)."""
+    tr = np.einsum("nij,nij->n", Ra, Rb)
+    return np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
+
+
+def verify(
+    robot,
+    emitted: list[tuple[str, bytes]],
+    cell: Cell,
+    expected_flange: np.ndarray,
+    expected_joints: np.ndarray,
+    source_lines: np.ndarray,
+    settings: VerifySettings = VerifySettings(),
+) -> list[Problem]:
+    """Problems found in the emitted program (``[(path, bytes)]``, the .src first); empty when it is safe.
+
+    ``expected_flange`` (N, 4, 4) mm and ``expected_joints`` (N, 6) rad are what the pipeline
+    chose, ``source_lines`` (N,) the input lines, used to name problems."""
+    problems: list[Problem] = []
+    try:
+        programs = [parse_bytes(data, path) for path, data in emitted]
+        tp = extract(programs, cell, robot)
+    except Exception as exc:  # noqa: BLE001 - whatever breaks, the output is not safe
+        return [Problem(0, FLAG_VERIFY, f"verification: the emitted program does not read back: {exc}", True)]
+    n = len(expected_joints)
+    if len(tp) != n:
+        return [Problem(0, FLAG_VERIFY, f"verification: the emitted program has {len(tp)} motions, the input {n}", True)]
+    if n == 0:
+        return problems
+
+    def report(mask: np.ndarray, flag: int, text: str) -> None:
+        idx = np.flatnonzero(mask)
+        if idx.size:
+            first = int(idx[0])
+            problems.append(Problem(int(source_lines[first]), flag, f"verification: {text} ({idx.size} motions, first at output line {int(tp.line[first])})", True))
+
+    # the written targets reach the intended flange poses
+    dp = np.linalg.norm(tp.flange2robot[:, :3, 3] - expected_flange[:, :3, 3], axis=1)
+    da = _rotation_angle(tp.flange2robot[:, :3, :3], expected_flange[:, :3, :3])
+    report(~(dp <= settings.pos_tol_mm), FLAG_VERIFY, f"a written target is off the intended pose by more than {settings.pos_tol_mm} mm")
+    report(~(da <= settings.rot_tol_rad), FLAG_VERIFY, f"a written orientation is off the intended one by more than {settings.rot_tol_rad} rad")
+
+    # the nominal IK of the written targets gives the chosen joints
+    q = np.full((n, robot.n_axes), np.nan)
+    joint = tp.is_joint
+    q[joint] = tp.joint_target[joint][:, : robot.n_axes]
+    cart = np.flatnonzero(~joint)
+    if cart.size:
+        sol = robot.ik(tp.flange2robot[cart])  # (M, B, n)
+        ptp_sel = ~tp.continuous[cart]
+        if cart[0] == 0:
+            ptp_sel[0] = True
+        # PTP: S and T as written select the solution (the controller's rule)
+        ptp_idx = cart[ptp_sel]
+        if ptp_idx.size:
+            S = np.where(tp.status[ptp_idx] >= 0, tp.status[ptp_idx], -1)
+            T = np.where(tp.turn[ptp_idx] >= 0, tp.turn[ptp_idx], -1)
+            given = (S >= 0) & (T >= 0)
+            chosen = np.full((ptp_idx.size, robot.n_axes), np.nan)
+            if given.any():
+                chosen[given] = robot.select_status_turn(sol[ptp_sel][given], S[given], T[given])
+            # without S/T the controller keeps the configuration it is in: nearest to the expected
+            rest = ~given
+            if rest.any():
+                chosen[rest] = _nearest(sol[ptp_sel][rest], expected_joints[ptp_idx[rest]])
+            q[ptp_idx] = chosen
+        # continuous: the solution nearest to the previous point's joints (sequential only
+        # across NaN gaps; vectorized by comparing with the expected previous joints)
+        cont_idx = cart[~ptp_sel]
+        if cont_idx.size:
+            prev = expected_joints[cont_idx - 1]
+            q[cont_idx] = _nearest(sol[~ptp_sel], prev)
+    # turns: compare modulo nothing for PTP with T (T fixes the sign), continuous ones follow
+    diff = np.abs(q - expected_joints)
+    cont = tp.continuous & ~joint
+    # continuous points: unwrap each to the expected value's turn (the controller moves continuously)
+    wrapped = np.abs(np.mod(q - expected_joints + math.pi, TWO_PI) - math.pi)
+    diff = np.where(cont[:, None], wrapped, diff)
+    bad = ~(np.nanmax(np.where(np.isnan(q), np.inf, diff), axis=1) <= settings.joint_tol_rad)
+    unreachable = np.isnan(q).any(axis=1)
+    report(unreachable & ~np.isnan(expected_joints).any(axis=1), FLAG_UNREACHABLE, "a written target has no nominal IK solution in the chosen configuration")
+    report(bad & ~unreachable & ~cont, FLAG_STATUS, "the S/T written for a PTP motion select another configuration than the chosen one")
+    report(bad & ~unreachable & cont, FLAG_FLIP, "a continuous motion would move the robot to another configuration")
+
+    # limits with margin, no jumps, speeds
+    margin = math.radians(settings.margin_deg)
+    lo = robot.limits_rad[:, 0] + margin
+    hi = robot.limits_rad[:, 1] - margin
+    outside = ((expected_joints < lo) | (expected_joints > hi)).any(axis=1)
+    report(outside, FLAG_JOINT_LIMIT, f"a chosen joint is outside the limits with the {settings.margin_deg:g}° margin")
+    step = np.zeros(n)
+    step[1:] = np.abs(np.diff(expected_joints, axis=0)).max(axis=1)
+    report(cont & (step > math.radians(settings.flip_deg)), FLAG_FLIP, f"a joint jumps by more than {settings.flip_deg:g}° along a continuous motion")
+    report(~(tp.vel_cp <= settings.max_vel_cp), FLAG_VERIFY, f"$VEL.CP above {settings.max_vel_cp} m/s")
+    return problems
+
+
+def _nearest(sol: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Per row, the solution (of (M, B, n)) nearest to ``ref`` (M, n) modulo full turns, moved to ref's turn."""
+    d = np.abs(np.mod(sol - ref[:, None, :] + math.pi, TWO_PI) - math.pi).max(axis=2)
+    d = np.where(np.isnan(d), np.inf, d)
+    b = np.argmin(d, axis=1)
+    q = sol[np.arange(len(sol)), b]
+    q = q + TWO_PI * np.round((ref - q) / TWO_PI)
+    q[~np.isfinite(d[np.arange(len(sol)), b])] = np.nan
+    return q
