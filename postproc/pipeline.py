@@ -158,6 +158,14 @@ def _name_problems(programs: list[Program]) -> list[Problem]:
     return out
 
 
+def convert_bytes(data: bytes, name: str, robot, **options) -> ConvertResult:
+    """Convert a program given as bytes (``postproc convert -``): no .dat, named ``name``."""
+    from postproc.krl import parse_bytes
+
+    program = parse_bytes(data, name)
+    return convert_programs([program], robot, source_path=name, input_paths=(), **options)
+
+
 def convert(
     program_path,
     robot,

@@ -1,44 +1,80 @@
-"""``postproc convert PROGRAM.src --robot ID [...]`` and the shared options of ``check``."""
+"""``postproc convert PROGRAM... --robot ID [...]`` and the options ``check`` shares.
+
+For CAM plugins: ``-`` reads the program from stdin, ``-o -`` writes it to stdout (only
+when the result is a single .src), ``--json`` prints a machine-readable result, a cell
+file (``postproc.toml`` or ``--cell``) holds robot, frames and settings, ``-j N``
+converts several programs in parallel processes with one summary.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import re
 import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
-from postproc.pipeline import Settings, convert
+from postproc.cellfile import load_cell_file
+from postproc.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, InputError, PostprocError
+from postproc.pipeline import Settings, convert, convert_bytes
+
+CHECK_DEFAULTS = {"margin_deg": 1.0, "wrist_deg": 2.0, "shoulder_mm": 50.0, "elbow_deg": 2.0, "sample_mm": 5.0, "sample_deg": 1.0}
 
 
-def add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("program", metavar="PROGRAM", help="KRL program (.src; its .dat beside it is read too)")
-    p.add_argument("--robot", required=True, metavar="ID", help="robot id (see 'postproc robots') or a robot .toml file")
+def add_common(p: argparse.ArgumentParser, many: bool = True) -> None:
+    p.add_argument("programs", nargs="+" if many else 1, metavar="PROGRAM", help="KRL program (.src; its .dat beside it is read too); - reads stdin")
+    p.add_argument("--robot", metavar="ID", help="robot id (see 'postproc robots') or a robot .toml file")
     p.add_argument("--tool", metavar="X,Y,Z,A,B,C", help="TCP in the flange frame (mm, deg), when the program sets none")
     p.add_argument("--base", metavar="X,Y,Z,A,B,C", help="BASE in the robot base frame (mm, deg), when the program sets none")
     p.add_argument("--config", metavar="CONFIG.DAT", help="$config.dat with TOOL_DATA[n] / BASE_DATA[n]")
+    p.add_argument("--cell", metavar="FILE", help="cell file (default: postproc.toml in the working directory, if any)")
     p.add_argument("--report", metavar="REPORT.json", help="write the JSON report (docs/report.md)")
-    p.add_argument("--strict", action="store_true", help="refuse on warnings (singularity proximity) too")
-    p.add_argument("--margin", type=float, default=1.0, metavar="DEG", help="joint limit margin (default 1°)")
-    p.add_argument("--wrist", type=float, default=2.0, metavar="DEG", help="wrist singularity threshold on |A5| (default 2°)")
-    p.add_argument("--shoulder", type=float, default=50.0, metavar="MM", help="shoulder singularity: wrist centre distance from A1 (default 50 mm)")
-    p.add_argument("--elbow", type=float, default=2.0, metavar="DEG", help="elbow singularity: angle from the stretched arm (default 2°)")
-    p.add_argument("--sample-mm", type=float, default=5.0, metavar="MM", help="sampling step along motions (default 5 mm)")
-    p.add_argument("--sample-deg", type=float, default=1.0, metavar="DEG", help="sampling step of the orientation (default 1°)")
-
-
-def settings_of(args: argparse.Namespace) -> Settings:
-    return Settings(
-        margin_deg=args.margin, wrist_deg=args.wrist, shoulder_mm=args.shoulder, elbow_deg=args.elbow,
-        sample_mm=args.sample_mm, sample_deg=args.sample_deg, strict=args.strict,
-    )
+    p.add_argument("--json", action="store_true", help="print a machine-readable result on stdout")
+    p.add_argument("--strict", action="store_true", default=None, help="refuse on warnings (singularity proximity) too")
+    p.add_argument("--margin", dest="margin_deg", type=float, metavar="DEG", help="joint limit margin (default 1°)")
+    p.add_argument("--wrist", dest="wrist_deg", type=float, metavar="DEG", help="wrist singularity threshold on |A5| (default 2°)")
+    p.add_argument("--shoulder", dest="shoulder_mm", type=float, metavar="MM", help="shoulder singularity: wrist centre from the A1 axis (default 50 mm)")
+    p.add_argument("--elbow", dest="elbow_deg", type=float, metavar="DEG", help="elbow singularity: angle from the stretched arm (default 2°)")
+    p.add_argument("--sample-mm", dest="sample_mm", type=float, metavar="MM", help="sampling step along motions (default 5 mm)")
+    p.add_argument("--sample-deg", dest="sample_deg", type=float, metavar="DEG", help="sampling step of the orientation (default 1°)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("convert", help="convert a KRL program: configure, check, write the corrected program")
+    p = sub.add_parser("convert", help="convert KRL programs: configure, check, write the corrected programs")
     add_common(p)
-    p.add_argument("-o", "--outdir", default="out", metavar="OUTDIR", help="output folder (default ./out)")
+    p.add_argument("-o", "--outdir", metavar="OUTDIR", help="output folder (default ./out); - writes the program to stdout")
     p.add_argument("--force", action="store_true", help="write over existing output files")
     p.add_argument("--max-lines", type=int, metavar="N", help="split into a main program calling parts of at most N lines (KRC4: 1400, KRC2: 2500)")
     p.add_argument("--max-bytes", type=int, metavar="N", help="split into parts of at most N bytes")
+    p.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="convert several programs in N parallel processes")
     p.set_defaults(func=run)
+
+
+def resolve(args: argparse.Namespace, write: bool) -> dict:
+    """Options from the command line over the cell file over the defaults."""
+    cell = load_cell_file(args.cell)
+    robot = args.robot or cell.get("robot")
+    if robot is None:
+        raise InputError("no robot: give --robot ID (see 'postproc robots') or robot = \"...\" in postproc.toml")
+    checks = {k: getattr(args, k) if getattr(args, k) is not None else cell.get(k, v) for k, v in CHECK_DEFAULTS.items()}
+    strict = args.strict if args.strict is not None else bool(cell.get("strict", False))
+    opts = {
+        "robot": robot,
+        "tool": args.tool or cell.get("tool"),
+        "base": args.base or cell.get("base"),
+        "config": args.config or cell.get("config"),
+        "report": args.report or (cell.get("report") if write else None),
+        "settings": Settings(**checks, strict=strict),
+        "write": write,
+    }
+    if write:
+        opts["outdir"] = args.outdir or cell.get("outdir", "out")
+        opts["force"] = args.force
+        opts["max_lines"] = args.max_lines if args.max_lines is not None else cell.get("max_lines")
+        opts["max_bytes"] = args.max_bytes if args.max_bytes is not None else cell.get("max_bytes")
+    return opts
 
 
 def print_problems(result, stream) -> None:
@@ -47,19 +83,132 @@ def print_problems(result, stream) -> None:
         print(f"{result.program_path}:{p.line}: {kind}: {p.message}", file=stream)
 
 
+def result_json(result) -> dict:
+    from postproc.toolpath import flag_names
+
+    return {
+        "program": result.program_path,
+        "status": result.status,
+        "exit_code": result.exit_code,
+        "outputs": list(result.outputs),
+        "summary": {
+            "motions": len(result.toolpath),
+            "errors": len(result.errors),
+            "warnings": len(result.warnings),
+        },
+        "problems": [
+            {"line": p.line, "severity": "error" if p.error else "warning", "flag": (flag_names(p.flag) or ["other"])[0], "message": p.message}
+            for p in result.problems
+        ],
+    }
+
+
+_DEF_NAME = re.compile(rb"^\s*(?:GLOBAL\s+)?DEF\s+([A-Za-z_$][A-Za-z0-9_$]*)", re.IGNORECASE | re.MULTILINE)
+
+
+def _convert_one(path: str, opts: dict):
+    robot = opts["robot"]
+    rest = {k: v for k, v in opts.items() if k != "robot"}
+    if path == "-":
+        data = sys.stdin.buffer.read()
+        m = _DEF_NAME.search(data)
+        name = (m.group(1).decode() if m else "stdin") + ".src"
+        return convert_bytes(data, name, robot, **rest)
+    return convert(path, robot, **rest)
+
+
+def _worker(path: str, opts: dict) -> tuple[int, dict | None, str]:
+    """One program of a batch, in a child process: (exit code, JSON result, messages)."""
+    import io
+
+    err = io.StringIO()
+    try:
+        result = _convert_one(path, opts)
+    except PostprocError as exc:
+        return exc.exit_code, {"program": path, "status": "error", "exit_code": exc.exit_code, "error": exc.render()}, exc.render() + "\n"
+    except Exception as exc:  # noqa: BLE001
+        text = f"postproc: internal error on {path}: {type(exc).__name__}: {exc}"
+        return EXIT_INTERNAL, {"program": path, "status": "error", "exit_code": EXIT_INTERNAL, "error": text}, text + "\n"
+    print_problems(result, err)
+    return result.exit_code, result_json(result), err.getvalue()
+
+
 def run(args: argparse.Namespace) -> int:
-    result = convert(
-        args.program, args.robot, tool=args.tool, base=args.base, config=args.config,
-        outdir=args.outdir, report=args.report, settings=settings_of(args), force=args.force,
-        max_lines=args.max_lines, max_bytes=args.max_bytes,
-    )
+    opts = resolve(args, write=True)
+    to_stdout = opts["outdir"] == "-"
+    if to_stdout:
+        if len(args.programs) != 1:
+            raise InputError("-o - writes one program to stdout: give one PROGRAM")
+        if args.json:
+            raise InputError("-o - and --json both write to stdout: choose one")
+        if opts["max_lines"] or opts["max_bytes"]:
+            raise InputError("-o - cannot write a program split into parts")
+        return _run_to_stdout(args.programs[0], opts, args)
+    if len(args.programs) > 1 or args.jobs > 1:
+        return _run_batch(args.programs, opts, args)
+    result = _convert_one(args.programs[0], opts)
     print_problems(result, sys.stderr)
+    if args.json:
+        json.dump(result_json(result), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    elif not args.quiet:
+        _summary_line(result)
+    return result.exit_code
+
+
+def _summary_line(result) -> None:
     n = len(result.toolpath)
     if result.status == "written":
         print(f"{result.program_path}: {n} motions, {len(result.warnings)} warnings; wrote {', '.join(result.outputs)}")
     else:
-        print(
-            f"{result.program_path}: refused: {len(result.errors)} errors, {len(result.warnings)} warnings; nothing written",
-            file=sys.stderr,
-        )
+        print(f"{result.program_path}: refused: {len(result.errors)} errors, {len(result.warnings)} warnings; nothing written", file=sys.stderr)
+
+
+def _run_to_stdout(program: str, opts: dict, args) -> int:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        opts = dict(opts, outdir=tmp, force=True)
+        result = _convert_one(program, opts)
+        print_problems(result, sys.stderr)
+        if result.status != "written":
+            if not args.quiet:
+                _summary_line(result)
+            return result.exit_code
+        if len(result.outputs) != 1:
+            names = ", ".join(Path(p).name for p in result.outputs)
+            raise InputError(f"-o - writes a single .src, but this conversion writes {names}: give an output folder")
+        data = Path(result.outputs[0]).read_bytes()
+    sys.stdout.flush()
+    sys.stdout.buffer.write(data)
+    sys.stdout.buffer.flush()
     return result.exit_code
+
+
+def _run_batch(programs: list[str], opts: dict, args) -> int:
+    if "-" in programs:
+        raise InputError("- (stdin) converts one program at a time")
+    jobs = max(1, args.jobs)
+    results: list[tuple[int, dict | None, str]] = []
+    if jobs == 1:
+        results = [_worker(p, opts) for p in programs]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            results = list(pool.map(_worker, programs, [opts] * len(programs)))
+    worst = EXIT_OK
+    for code, _, messages in results:
+        sys.stderr.write(messages)
+        worst = max(worst, code)
+    counts = {"written": 0, "refused": 0, "error": 0}
+    for _, doc, _ in results:
+        if doc is not None:
+            counts[doc["status"]] = counts.get(doc["status"], 0) + 1
+    if args.json:
+        json.dump({"programs": [doc for _, doc, _ in results], "summary": counts, "exit_code": worst}, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    elif not args.quiet:
+        print(f"{len(programs)} programs: {counts['written']} written, {counts['refused']} refused, {counts['error']} with errors")
+    return worst
+
+
+__all__ = ["EXIT_INPUT", "add_common", "register", "resolve", "run"]

@@ -1,0 +1,97 @@
+"""The cell file: ``postproc.toml`` in the working directory, or ``--cell FILE``.
+
+It holds what a CAM plugin would otherwise repeat on every call, so the call is short::
+
+    robot = "kuka_kr210_2"
+    tool = [300, 0, 0, 0, 0, 0]          # X, Y, Z mm, A, B, C deg (or "300,0,0,0,0,0")
+    base = [2432.5, 0, 300, 0, 0, 180]
+    config = "config.dat"                # TOOL_DATA / BASE_DATA; paths relative to this file
+    calibration = "calibration.toml"
+
+    [output]
+    dir = "out"
+    max_lines = 1400
+    max_bytes = 4000000
+    report = "report.json"
+
+    [checks]
+    margin_deg = 1.0
+    wrist_deg = 2.0
+    shoulder_mm = 50.0
+    elbow_deg = 2.0
+    sample_mm = 5.0
+    sample_deg = 1.0
+    strict = false
+
+Options on the command line win over the cell file. Unknown keys, wrong types and
+missing files are errors naming the file and the key (exit 2). The file is data: it is
+read, never executed.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from postproc.errors import InputError
+
+CELL_FILE = "postproc.toml"
+_TOP = {"robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict}
+_OUTPUT = {"dir": str, "max_lines": int, "max_bytes": int, "report": str}
+_CHECKS = {"margin_deg": (int, float), "wrist_deg": (int, float), "shoulder_mm": (int, float), "elbow_deg": (int, float),
+           "sample_mm": (int, float), "sample_deg": (int, float), "strict": bool}  # fmt: skip
+
+
+def _check(path: Path, table: dict, schema: dict, where: str) -> None:
+    for key, value in table.items():
+        name = f"{where}{key}"
+        if key not in schema:
+            raise InputError(f"{path}: {name}: unknown key (known: {', '.join(sorted(schema))})")
+        want = schema[key]
+        if isinstance(value, bool) and want is not bool and bool not in (want if isinstance(want, tuple) else (want,)):
+            raise InputError(f"{path}: {name}: expected {want}, got a boolean")
+        if not isinstance(value, want):
+            raise InputError(f"{path}: {name}: expected {getattr(want, '__name__', want)}, got {type(value).__name__}")
+
+
+def load_cell_file(path: str | Path | None) -> dict:
+    """The cell file's settings as a flat dict (paths made absolute), or {} when there is none.
+
+    ``path`` None looks for ``postproc.toml`` in the working directory."""
+    explicit = path is not None
+    p = Path(path) if explicit else Path(CELL_FILE)
+    if not p.is_file():
+        if explicit:
+            raise InputError(f"cannot read the cell file {p}: no such file")
+        return {}
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: not a valid TOML file: {exc}") from None
+    _check(p, doc, _TOP, "")
+    _check(p, doc.get("output", {}), _OUTPUT, "output.")
+    _check(p, doc.get("checks", {}), _CHECKS, "checks.")
+    out: dict = {}
+    for key in ("robot", "tool", "base"):
+        if key in doc:
+            value = doc[key]
+            if isinstance(value, list):
+                if len(value) != 6 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                    raise InputError(f"{p}: {key}: expected 6 numbers X, Y, Z, A, B, C (mm, degrees)")
+                value = ",".join(repr(float(v)) for v in value)
+            out[key] = value
+    for key in ("config", "calibration"):
+        if key in doc:
+            out[key] = str((p.parent / doc[key]).resolve())
+    output = doc.get("output", {})
+    if "dir" in output:
+        out["outdir"] = str((p.parent / output["dir"]).resolve())
+    if "report" in output:
+        out["report"] = str((p.parent / output["report"]).resolve())
+    for key in ("max_lines", "max_bytes"):
+        if key in output:
+            out[key] = output[key]
+    for key, value in doc.get("checks", {}).items():
+        out[key] = value
+    out["cell_file"] = str(p)
+    return out
