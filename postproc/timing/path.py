@@ -1,0 +1,423 @@
+"""The geometric path of a CP run: IK densification, decimation within a tolerance, joint spline.
+
+A *CP run* is a sequence of points joined by continuous (LIN / CIRC / spline) motions with
+one tool. Its path is built in three steps, all vectorized over the run's points:
+
+1. **Densify** (:func:`densify`): a Cartesian motion (LIN, CIRC) whose joint-space chord
+   leaves the straight line (or arc) by more than a quarter of the tolerance is split, and
+   the intermediate TCP poses (position on the line or arc, orientation by slerp) are
+   solved by IK. The branch is the one whose joints connect the two end points with the
+   smallest step (steps wrapped to ±π and summed, so A4/A6 keep their turns); where the
+   steps stay large the motion is split finer (fast wrist swings near singularities).
+   Dense CAM points (steps of a millimetre) are never split.
+2. **Decimate** (:func:`decimate`): keep a subset of the points such that the cubic spline
+   through them passes within ``tolerance_mm`` (position) and ``tolerance_rad``
+   (orientation) of every dropped point, measured normal to the path with the Jacobian
+   at the point (a tangential offset along the path is no error). Points where the
+   programmed speed changes are always kept. Refinement adds the worst point of every
+   interval that fails, until none fails: jittery dense points collapse to a few knots
+   per centimetre, which is what toppra needs (on raw jittery waypoints it stretches
+   durations many times and breaks acceleration limits between gridpoints).
+3. **Spline** (:class:`JointSpline`): a not-a-knot cubic spline of the joints over the
+   chord-length parameter normalised to s ∈ [0, 1].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+#: mm per radian in the chord-length parameter (joint motion counts where the TCP stands still)
+JOINT_LENGTH_MM = 10.0
+#: largest joint step (rad) between densified points before a motion is split finer
+MAX_STEP_RAD = math.radians(2.0)
+#: a densified motion whose steps stay above this (rad) at the finest split is left to joint interpolation
+FLIP_RAD = math.radians(30.0)
+MAX_SPLIT = 4096
+
+
+# ---------------------------------------------------------------------------
+# frames and TCP kinematics
+
+
+def tool_offsets(robot, joints: np.ndarray, tcp_positions: np.ndarray) -> np.ndarray:
+    """TCP position in the flange frame (N, 3) mm, from joints (N, n) and TCP positions (N, 3)."""
+    T = robot.fk(joints)
+    return np.einsum("nji,nj->ni", T[:, :3, :3], tcp_positions - T[:, :3, 3])
+
+
+def tool_transform(t: np.ndarray) -> np.ndarray:
+    """A (4, 4) tool2flange with translation ``t`` (3,) mm (the rotation does not move the TCP)."""
+    T = np.eye(4)
+    T[:3, 3] = t
+    return T
+
+
+def tcp_positions_of(robot, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """TCP positions (M, 3) mm in the robot base for joints (M, n) and tool offset ``t`` (3,)."""
+    T = robot.fk(q)
+    return T[:, :3, 3] + T[:, :3, :3] @ t
+
+
+def tcp_velocity(robot, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """TCP linear velocity (M, 3), mm per unit of ``qd``'s time, at joints (M, n)."""
+    J = robot.jacobian(q, tool_transform(t))
+    return np.einsum("mij,mj->mi", J[:, :3, :], qd)
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [−π, π)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# -- rotations (vectorized quaternions, w first) ------------------------------
+
+
+def quat_from_rot(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (M, 4) (w, x, y, z) of rotation matrices (M, 3, 3)."""
+    m = R.reshape(-1, 3, 3)
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    cand = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
+    k = np.argmax(cand, axis=1)
+    q = np.empty((m.shape[0], 4))
+    # w largest
+    s = np.sqrt(np.maximum(1.0 + tr, 1e-300)) * 2.0
+    w = k == 0
+    q[w, 0] = 0.25 * s[w]
+    q[w, 1] = (m[w, 2, 1] - m[w, 1, 2]) / s[w]
+    q[w, 2] = (m[w, 0, 2] - m[w, 2, 0]) / s[w]
+    q[w, 3] = (m[w, 1, 0] - m[w, 0, 1]) / s[w]
+    for i, (a, b, c) in enumerate(((0, 1, 2), (1, 2, 0), (2, 0, 1)), start=1):
+        sel = k == i
+        if not sel.any():
+            continue
+        mm = m[sel]
+        s = np.sqrt(np.maximum(1.0 + mm[:, a, a] - mm[:, b, b] - mm[:, c, c], 1e-300)) * 2.0
+        qq = np.empty((mm.shape[0], 4))
+        qq[:, 0] = (mm[:, c, b] - mm[:, b, c]) / s
+        qq[:, 1 + a] = 0.25 * s
+        qq[:, 1 + b] = (mm[:, b, a] + mm[:, a, b]) / s
+        qq[:, 1 + c] = (mm[:, c, a] + mm[:, a, c]) / s
+        q[sel] = qq
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def rot_from_quat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (M, 3, 3) of quaternions (M, 4) (w, x, y, z)."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    R = np.empty((q.shape[0], 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - z * w)
+    R[:, 0, 2] = 2 * (x * z + y * w)
+    R[:, 1, 0] = 2 * (x * y + z * w)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - x * w)
+    R[:, 2, 0] = 2 * (x * z - y * w)
+    R[:, 2, 1] = 2 * (y * z + x * w)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Quaternion slerp (M, 4) from q0 to q1 (M, 4) at fractions f (M,), shortest way."""
+    d = np.sum(q0 * q1, axis=1)
+    q1 = np.where(d[:, None] < 0, -q1, q1)
+    d = np.abs(d)
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    small = theta < 1e-9
+    st = np.where(small, 1.0, np.sin(theta))
+    a = np.where(small, 1.0 - f, np.sin((1.0 - f) * theta) / st)
+    b = np.where(small, f, np.sin(f * theta) / st)
+    q = a[:, None] * q0 + b[:, None] * q1
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def rotation_angle(R0: np.ndarray, R1: np.ndarray) -> np.ndarray:
+    """Angle (M,) rad of R0ᵀ R1."""
+    tr = np.einsum("mji,mji->m", R0, R1)
+    return np.arccos(np.clip((tr - 1.0) * 0.5, -1.0, 1.0))
+
+
+def arc_points(p0: np.ndarray, pa: np.ndarray, p1: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Points (M, 3) at fractions f (M,) of the circular arc from p0 through pa to p1 (each (M, 3));
+    a straight line where the three points are (nearly) collinear or ``pa`` is NaN."""
+    a = pa - p0
+    b = p1 - p0
+    n = np.cross(a, b)
+    nn = np.einsum("mi,mi->m", n, n)
+    scale = np.maximum(np.einsum("mi,mi->m", a, a) * np.einsum("mi,mi->m", b, b), 1e-300)
+    line = ~np.isfinite(nn) | (nn <= 1e-12 * scale)
+    out = p0 + f[:, None] * b
+    if (~line).any():
+        A, Bv, N, NN = a[~line], b[~line], n[~line], nn[~line]
+        c = (np.einsum("mi,mi->m", A, A)[:, None] * np.cross(Bv, N) + np.einsum("mi,mi->m", Bv, Bv)[:, None] * np.cross(N, A)) / (2.0 * NN[:, None])
+        r_vec = -c  # p0 - centre, with the centre relative to p0
+        r = np.linalg.norm(r_vec, axis=1)
+        e1 = r_vec / r[:, None]
+        nz = N / np.sqrt(NN)[:, None]
+        e2 = np.cross(nz, e1)
+        v1 = Bv - c
+        sweep = np.arctan2(np.einsum("mi,mi->m", v1, e2), np.einsum("mi,mi->m", v1, e1)) % (2.0 * math.pi)
+        th = f[~line] * sweep
+        out[~line] = p0[~line] + c + r[:, None] * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# 1. densification
+
+
+@dataclass(frozen=True)
+class DensePoints:
+    """A run after densification: joints (M, n), TCP (M, 3), ``owner`` (M,) the run-local index
+    of the point whose motion contains each point (originals: their own index), ``original``
+    (M,) True for the run's own points, ``fallback`` run-local indices of motions left to
+    joint interpolation (IK could not follow them without a flip)."""
+
+    q: np.ndarray
+    p: np.ndarray
+    owner: np.ndarray
+    original: np.ndarray
+    fallback: np.ndarray
+
+
+def densify(robot, Q, P, t, cartesian, aux, tol_mm, tol_rad, max_step_rad=MAX_STEP_RAD) -> DensePoints:
+    """Split the Cartesian motions of a run whose joint chord leaves the TCP line/arc (see module doc).
+
+    ``Q`` (M, n) rad, ``P`` (M, 3) mm, ``t`` (3,) tool offset, ``cartesian`` (M,) bool (motion
+    into point j is LIN/CIRC), ``aux`` (M, 3) CIRC auxiliary points (NaN for lines)."""
+    M, n = Q.shape
+    ident = DensePoints(Q, P, np.arange(M), np.ones(M, bool), np.zeros(0, np.int64))
+    if M < 2:
+        return ident
+    j = np.flatnonzero(cartesian[1:]) + 1  # motions into j
+    if j.size == 0:
+        return ident
+    T = robot.fk(Q)
+    R = T[:, :3, :3]
+    quat = quat_from_rot(R)
+    # chord check at the joint midpoint
+    qm = 0.5 * (Q[j - 1] + Q[j])
+    Tm = robot.fk(qm)
+    pm = Tm[:, :3, 3] + Tm[:, :3, :3] @ t
+    half = np.full(j.size, 0.5)
+    target = arc_points(P[j - 1], aux[j], P[j], half)
+    dev = np.linalg.norm(pm - target, axis=1)
+    Rt = rot_from_quat(slerp(quat[j - 1], quat[j], half))
+    odev = rotation_angle(Tm[:, :3, :3], Rt)
+    step = np.max(np.abs(Q[j] - Q[j - 1]), axis=1)
+    arc = np.isfinite(aux[j]).all(axis=1)
+    need = (dev > 0.25 * tol_mm) | (odev > 0.25 * tol_rad)
+    if not need.any():
+        return ident
+    j, dev, odev, step = j[need], dev[need], odev[need], step[need]
+    k = np.maximum.reduce([
+        np.sqrt(dev / (0.25 * tol_mm)), np.sqrt(odev / (0.25 * tol_rad)), step / max_step_rad, np.where(arc[need], 8.0, 2.0)
+    ])
+    k = np.clip(np.ceil(k), 2, MAX_SPLIT).astype(np.int64)
+    todo = np.ones(j.size, bool)
+    done_q: dict[int, np.ndarray] = {}
+    fallback: list[int] = []
+    for _ in range(8):
+        if not todo.any():
+            break
+        jj, kk = j[todo], k[todo]
+        sub, ok, maxstep = _solve_motions(robot, Q, P, quat, t, aux, jj, kk)
+        finer = ok & (maxstep > 3.0 * max_step_rad) & (kk < MAX_SPLIT)
+        accept = ok & ~finer
+        starts = np.r_[0, np.cumsum(kk - 1)]
+        for m in np.flatnonzero(accept):
+            done_q[int(jj[m])] = sub[starts[m] : starts[m + 1]]
+        bad = ~ok | (maxstep > FLIP_RAD)
+        for m in np.flatnonzero(~finer & bad):
+            done_q.pop(int(jj[m]), None)
+            fallback.append(int(jj[m]))
+        idx = np.flatnonzero(todo)
+        k[idx[finer]] = np.minimum(kk[finer] * 4, MAX_SPLIT)
+        todo[idx[~finer]] = False
+    if not done_q:
+        return DensePoints(Q, P, np.arange(M), np.ones(M, bool), np.asarray(sorted(fallback), np.int64))
+    # assemble: each densified motion j inserts its sub-points before point j
+    counts = np.zeros(M, np.int64)
+    for jm, qs in done_q.items():
+        counts[jm] = qs.shape[0]
+    total = M + int(counts.sum())
+    pos_orig = np.arange(M) + np.cumsum(counts)  # index of original j in the dense array
+    qd = np.empty((total, n))
+    owner = np.empty(total, np.int64)
+    original = np.zeros(total, bool)
+    qd[pos_orig] = Q
+    owner[pos_orig] = np.arange(M)
+    original[pos_orig] = True
+    for jm, qs in done_q.items():
+        a = pos_orig[jm] - qs.shape[0]
+        qd[a : pos_orig[jm]] = qs
+        owner[a : pos_orig[jm]] = jm
+    pd = np.empty((total, 3))
+    pd[pos_orig] = P
+    ins = ~original
+    if ins.any():
+        pd[ins] = tcp_positions_of(robot, qd[ins], t)
+    return DensePoints(qd, pd, owner, original, np.asarray(sorted(fallback), np.int64))
+
+
+def _solve_motions(robot, Q, P, quat, t, aux, j, k):
+    """IK of the k−1 intermediate poses of each motion j; per motion the best branch.
+
+    Returns joints of all sub-points (Σ(k−1), n), ok (motions,) and the largest step (motions,)."""
+    n = Q.shape[1]
+    cnt = k - 1
+    rep = np.repeat(np.arange(j.size), cnt)
+    first = np.r_[0, np.cumsum(cnt)[:-1]]
+    local = np.arange(rep.size) - first[rep] + 1
+    f = local / k[rep]
+    jr = j[rep]
+    p = arc_points(P[jr - 1], aux[jr], P[jr], f)
+    Rs = rot_from_quat(slerp(quat[jr - 1], quat[jr], f))
+    Tf = np.zeros((rep.size, 4, 4))
+    Tf[:, :3, :3] = Rs
+    Tf[:, :3, 3] = p - Rs @ t
+    Tf[:, 3, 3] = 1.0
+    sol = robot.ik(Tf)  # (S, B, n)
+    # wrapped steps along [Q[j-1], sub..., Q[j]] for every branch
+    prev = np.empty_like(sol)
+    prev[1:] = sol[:-1]
+    prev[first] = Q[j - 1][:, None, :]
+    steps = wrap(sol - prev)
+    steps = np.where(np.isnan(steps), np.inf, steps)
+    csum = np.cumsum(np.where(np.isfinite(steps), steps, 0.0), axis=0)
+    base = np.where(first[:, None, None] > 0, csum[np.maximum(first - 1, 0)], 0.0)
+    base[first == 0] = 0.0
+    unwrapped = Q[j - 1][rep][:, None, :] + csum - base[rep]
+    last = first + cnt - 1
+    end_step = wrap(Q[j][:, None, :] - unwrapped[last])
+    anchored = np.all(np.abs(unwrapped[last] + end_step - Q[j][:, None, :]) < 1e-6, axis=2)  # (m, B)
+    finite = np.add.reduceat(np.isinf(steps).any(axis=2).astype(np.int64), first, axis=0) == 0
+    mstep = np.maximum(np.maximum.reduceat(np.abs(np.where(np.isfinite(steps), steps, np.inf)).max(axis=2), first, axis=0),
+                       np.abs(end_step).max(axis=2))
+    valid = anchored & finite
+    score = np.where(valid, mstep, np.inf)
+    b = np.argmin(score, axis=1)
+    ok = np.isfinite(score[np.arange(j.size), b])
+    out = unwrapped[np.arange(rep.size), b[rep]].reshape(-1, n)
+    return out, ok, np.where(ok, score[np.arange(j.size), b], np.inf)
+
+
+# ---------------------------------------------------------------------------
+# 2. parameter and decimation
+
+
+def chord_parameter(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Cumulative chord length u (M,) in mm: TCP distance with joint motion at JOINT_LENGTH_MM per rad."""
+    dp = np.diff(p, axis=0)
+    dq = np.diff(q, axis=0)
+    d = np.sqrt(np.einsum("mi,mi->m", dp, dp) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", dq, dq))
+    return np.r_[0.0, np.cumsum(d)]
+
+
+@dataclass(frozen=True)
+class Decimation:
+    """Kept point indices (K,), the parameter of every point (M,) after arc-length
+    re-parameterization (mm, same metric as :func:`chord_parameter`), the largest error
+    ratio reached (≤ 1 within tolerance), the largest deviation of the spline's speed
+    ‖d(p, L·q)/du‖ from 1, and the refinement rounds."""
+
+    keep: np.ndarray
+    u: np.ndarray
+    max_ratio: float
+    speed_deviation: float
+    rounds: int
+
+
+def decimate(
+    u: np.ndarray, q: np.ndarray, J: np.ndarray, tol_mm: float, tol_rad: float, mandatory: np.ndarray,
+    joint_tol_rad: float | None = None, initial_mm: float = 20.0, max_rounds: int = 60,
+    uniform_tol: float = 2e-3, max_reparam: int = 4,
+) -> Decimation:
+    """Choose spline knots among the points (see module doc).
+
+    ``u`` (M,) strictly increasing parameter (mm), ``q`` (M, n), ``J`` (M, 6, n) Jacobian at
+    the TCP, ``mandatory`` (M,) bool. Errors normal to the path: the twist error J·e minus
+    its component along the path tangent J·q′ (least squares in the metric mm, rad·tol_mm/tol_rad).
+
+    Once within tolerance, the parameter is replaced by the spline's own arc length (in the
+    chord metric) and the check repeated, so that ‖dp/ds‖ is nearly constant between knots
+    (the TCP-speed bound of toppra then varies little between gridpoints)."""
+    M = u.shape[0]
+    keep = mandatory.copy()
+    keep[0] = keep[-1] = True
+    if M <= 2:
+        return Decimation(np.flatnonzero(keep), u, 0.0, 0.0, 0)
+    keep[1:] |= np.diff(np.floor(u / initial_mm)) > 0
+    L = tol_mm / tol_rad
+    jtol = joint_tol_rad if joint_tol_rad is not None else 10.0 * tol_rad
+    w2 = np.r_[1.0, 1.0, 1.0, L * L, L * L, L * L]
+    ratio = np.zeros(M)
+    dev = 0.0
+    reparam = 0
+    u = u.copy()
+    for rounds in range(1, max_rounds + 1):
+        idx = np.flatnonzero(keep)
+        spl = CubicSpline(u[idx], q[idx], bc_type="not-a-knot" if idx.size > 3 else "natural")
+        e = spl(u) - q
+        d = spl(u, 1)
+        xi = np.einsum("mij,mj->mi", J, e)
+        eta = np.einsum("mij,mj->mi", J, d)
+        den = np.einsum("mi,mi,i->m", eta, eta, w2)
+        alpha = np.einsum("mi,mi,i->m", xi, eta, w2) / np.where(den > 0, den, 1.0)
+        r = xi - alpha[:, None] * eta
+        ej = e - alpha[:, None] * d
+        ratio = np.maximum.reduce([
+            np.linalg.norm(r[:, :3], axis=1) / tol_mm,
+            np.linalg.norm(r[:, 3:], axis=1) / tol_rad,
+            np.abs(ej).max(axis=1) / jtol,
+        ])
+        ratio[keep] = 0.0
+        mx = np.maximum.reduceat(ratio, idx)  # interval [idx[k], idx[k+1]) (last: the end point alone)
+        bad = mx > 1.0
+        if bad.any():
+            iv = np.cumsum(keep) - 1
+            cand = np.flatnonzero((ratio == mx[iv]) & bad[iv] & (ratio > 1.0))
+            _, first = np.unique(iv[cand], return_index=True)
+            keep[cand[first]] = True
+            continue
+        # within tolerance: is the parameter the spline's arc length?
+        speed = np.sqrt(np.einsum("mi,mi->m", eta[:, :3], eta[:, :3]) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", d, d))
+        dev = float(np.max(np.abs(speed - 1.0)))
+        if dev <= uniform_tol or reparam >= max_reparam:
+            break
+        reparam += 1
+        u = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u))]
+    else:  # pragma: no cover - max_rounds is far above what doubling needs
+        keep[ratio > 1.0] = True
+    return Decimation(np.flatnonzero(keep), u, float(ratio.max()), dev, rounds)
+
+
+# ---------------------------------------------------------------------------
+# 3. the spline
+
+
+class JointSpline:
+    """Cubic spline q(s) of the joints over s ∈ [0, 1] with its first and second derivative.
+
+    ``s_knots`` (K,), ``q_knots`` (K, n). ``__call__(s, order)`` gives (m, n)."""
+
+    def __init__(self, s_knots: np.ndarray, q_knots: np.ndarray):
+        self.s_knots = np.asarray(s_knots, dtype=np.float64)
+        self.q_knots = np.asarray(q_knots, dtype=np.float64)
+        bc = "not-a-knot" if self.s_knots.size > 3 else "natural"
+        self._d0 = CubicSpline(self.s_knots, self.q_knots, bc_type=bc)
+        self._d1 = self._d0.derivative(1)
+        self._d2 = self._d0.derivative(2)
+
+    @property
+    def dof(self) -> int:
+        return self.q_knots.shape[1]
+
+    def __call__(self, s, order: int = 0) -> np.ndarray:
+        s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+        return (self._d0, self._d1, self._d2)[order](s)

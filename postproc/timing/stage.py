@@ -1,0 +1,423 @@
+"""The timing stage: configured joints → timed, verified trajectory (:func:`time_parameterize`).
+
+The program is cut into segments that start and stop at rest: every PTP motion is one
+(ruckig, phase-synchronized, jerk-limited) and every run of continuous motions with one
+tool is one (toppra on the decimated joint spline). Approximation between a PTP and a CP
+run is not modelled (the robot stops there), so the cycle time is an upper bound by the
+blending a controller would do at those joints; inside a CP run the path is followed
+without stops.
+
+Planning uses the limits lowered by a margin (joints 1 %, TCP 0.2 %) because toppra holds
+them at gridpoints only; the trajectory is then resampled at 1 kHz and checked against the
+full limits. Where a sample is more than half the tolerance over, the gridpoint intervals
+around it are split and the run is planned again (at most three times).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from postproc.errors import InputError
+from postproc.timing import path as pathmod
+from postproc.timing import toppra_adapter
+from postproc.timing import verify as verifymod
+from postproc.timing.result import (
+    TimingResult,
+    TimingStats,
+    TimingStatus,
+    Verification,
+    Worst,
+)
+from postproc.timing.ruckig_adapter import PTPPlanner
+from postproc.timing.trajectory import CPSegment, PTPSegment, Trajectory, relay
+
+TOOL_CHANGE_MM = 1e-6
+
+
+@dataclass
+class _Run:
+    """A CP run being planned: its spline, knots and the speed cap of every knot interval."""
+
+    first: int  # global index of the run's first point
+    last: int
+    tool_id: int
+    tool_t: np.ndarray
+    spline: pathmod.JointSpline | None
+    knots: np.ndarray
+    knot_cap: np.ndarray  # (K−1,) mm/s, already lowered by the TCP margin
+    point_s: np.ndarray  # (m,) the run's points
+    J_points: np.ndarray  # (m, 6, n) Jacobian at the run's points (TCP)
+    q_points: np.ndarray
+    grid: np.ndarray
+    bounds: toppra_adapter.Bounds | None = None
+    profile: toppra_adapter.Profile | None = None
+    knots_count: int = 0
+    dense_count: int = 0
+    fallback_lines: tuple[int, ...] = ()
+
+    def cap_at(self, s: np.ndarray) -> np.ndarray:
+        if self.knot_cap.size == 0:
+            return np.full(s.shape, np.inf)
+        hi = self.knot_cap.size - 1
+        kl = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, hi)
+        kr = np.clip(np.searchsorted(self.knots, s, side="left") - 1, 0, hi)
+        return np.minimum(self.knot_cap[kl], self.knot_cap[kr])
+
+
+def make_grid(knots: np.ndarray, per_knot: int, min_intervals: int) -> np.ndarray:
+    """Gridpoints: the knots, each knot interval split into ≥ ``per_knot`` equal parts and into
+    parts no longer than 1 / ``min_intervals``."""
+    d = np.diff(knots)
+    parts = np.maximum(per_knot, np.ceil(d * min_intervals - 1e-9)).astype(np.int64)
+    rep = np.repeat(np.arange(d.size), parts)
+    first = np.r_[0, np.cumsum(parts)[:-1]]
+    frac = (np.arange(rep.size) - first[rep]) / parts[rep]
+    return np.r_[knots[rep] + frac * d[rep], knots[-1]]
+
+
+def refine_grid(grid: np.ndarray, intervals: np.ndarray, parts: int = 4) -> np.ndarray:
+    """Split the given grid intervals (and their neighbours) into ``parts``."""
+    k = np.unique(np.clip(np.concatenate([intervals - 1, intervals, intervals + 1]), 0, grid.size - 2))
+    f = np.arange(1, parts) / parts
+    extra = (grid[k][:, None] + f[None, :] * (grid[k + 1] - grid[k])[:, None]).ravel()
+    return np.unique(np.r_[grid, extra])
+
+
+def time_parameterize(
+    robot,
+    joints,
+    *,
+    tcp_positions,
+    vel_cp,
+    continuous,
+    lines,
+    vel_scale: float = 1.0,
+    acc_scale: float = 1.0,
+    tolerance_mm: float = 0.05,
+    tolerance_deg: float = 0.01,
+    tool_offsets=None,
+    cartesian=None,
+    aux_positions=None,
+    margin: float = 0.01,
+    tcp_margin: float = 0.002,
+    grid_per_knot: int = 1,
+    min_intervals: int = 100,
+    verify_rate_hz: float = verifymod.RATE_HZ,
+    verify_tolerance: float = verifymod.TOLERANCE,
+    max_replans: int = 3,
+) -> TimingResult:
+    """Time-parameterize a configured path.
+
+    Parameters (N points, n axes; radians, millimetres in the robot base, m/s):
+
+    - ``joints`` (N, n): the configuration of every point.
+    - ``tcp_positions`` (N, 3): the TCP of every point (its tool offset in the flange is
+      ``tool_offsets`` (N, 3) or (3,) when given, else recovered from the two).
+    - ``vel_cp`` (N,): the programmed TCP speed of the motion *into* point i (CP motions).
+    - ``continuous`` (N,) bool: the motion into point i is LIN / CIRC / spline; False: PTP.
+    - ``lines`` (N,) int: source lines, for the report and the trajectory's ``line`` column.
+    - ``cartesian`` (N,) bool: continuous motions whose TCP path is a line (or, with
+      ``aux_positions`` (N, 3) finite, a circle through that point): they are densified by
+      IK where the joint chord would leave it. Default: every continuous motion, as lines.
+    - ``vel_scale``, ``acc_scale``: override of the joint velocity / acceleration (and jerk) limits.
+    - ``tolerance_mm``, ``tolerance_deg``: how far the decimated spline may pass from a point.
+
+    Returns a :class:`~postproc.timing.result.TimingResult` (status never None); raises
+    :class:`~postproc.errors.InputError` for arrays of the wrong shape or non-positive
+    scales and speeds."""
+    clock = {"prepare": 0.0, "toppra": 0.0, "ruckig": 0.0, "verify": 0.0}
+    t_start = _time.perf_counter()
+    Q = np.asarray(joints, dtype=np.float64)
+    if Q.ndim != 2 or Q.shape[1] != robot.n_axes:
+        raise InputError(f"timing: joints must have shape (N, {robot.n_axes}), got {Q.shape}")
+    N, n = Q.shape
+    P = _arr(tcp_positions, (N, 3), "tcp_positions")
+    V = _arr(vel_cp, (N,), "vel_cp")
+    cont = _arr(continuous, (N,), "continuous", bool)
+    L = _arr(lines, (N,), "lines", np.int64)
+    cart = cont.copy() if cartesian is None else (_arr(cartesian, (N,), "cartesian", bool) & cont)
+    aux = np.full((N, 3), np.nan) if aux_positions is None else _arr(aux_positions, (N, 3), "aux_positions")
+    for name, v in (("vel_scale", vel_scale), ("acc_scale", acc_scale), ("tolerance_mm", tolerance_mm), ("tolerance_deg", tolerance_deg)):
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"timing: {name} must be a positive number, got {v!r}")
+    vmax = robot.vmax_rad * vel_scale
+    amax = robot.amax_rad * acc_scale
+    jmax = robot.jmax_rad * acc_scale
+    empty_v = Verification(verify_rate_hz, 0, np.zeros(n), np.zeros(n), 0.0, 0.0, verify_tolerance, True, np.zeros(n), Worst())
+
+    def failed(msg: str, upto: int = 0, times=None) -> TimingResult:
+        ts = np.full(N, np.nan) if times is None else times
+        return TimingResult(TimingStatus.FAILED, msg, float("nan"), ts, np.full(N, np.nan), np.full(N, np.nan),
+                            np.zeros(N, bool), (), np.zeros(n), empty_v, Trajectory(robot, [], np.zeros((1, 3)), L, Q[0] if N else np.zeros(n)))
+
+    if N == 0:
+        return TimingResult(TimingStatus.OK, "no points", 0.0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool), (),
+                            np.zeros(n), empty_v, Trajectory(robot, [], np.zeros((1, 3)), L, np.zeros(n)))
+    bad = ~np.isfinite(Q).all(axis=1) | ~np.isfinite(P).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        return failed(f"line {int(L[i])}: no joints for this point (unreachable or not configured): nothing timed")
+    cp_bad = cont & ~(np.isfinite(V) & (V > 0))
+    cp_bad[0] = False
+    if cp_bad.any():
+        i = int(np.argmax(cp_bad))
+        raise InputError(f"timing: line {int(L[i])}: the programmed speed $VEL.CP must be positive, got {V[i]!r}")
+
+    # tools
+    if tool_offsets is None:
+        toolv = pathmod.tool_offsets(robot, Q, P)
+    else:
+        toolv = np.broadcast_to(np.asarray(tool_offsets, dtype=np.float64), (N, 3)).copy()
+    change = np.r_[True, np.linalg.norm(np.diff(toolv, axis=0), axis=1) > TOOL_CHANGE_MM]
+    tool_group = np.cumsum(change) - 1
+    tools = toolv[change]
+
+    # segments: ("ptp", i) for the move into i, ("cp", a, b) for a run of points a..b
+    is_cp = cont.copy()
+    is_cp[0] = False
+    new_run = is_cp & (np.r_[True, ~is_cp[:-1]] | change)
+    segs: list[tuple] = []
+    i = 1
+    cp_idx = np.flatnonzero(is_cp)
+    # run ends: a CP motion i ends its run when i+1 is not a CP motion or starts a new run
+    run_end = is_cp & np.r_[~is_cp[1:] | new_run[1:], True]
+    starts_at = np.flatnonzero(new_run)
+    ends_at = np.flatnonzero(run_end)
+    run_of_start = dict(zip(starts_at.tolist(), ends_at.tolist()))
+    ptp_idx = np.flatnonzero(~is_cp[1:]) + 1
+    order = sorted([(int(k), "ptp") for k in ptp_idx] + [(int(k), "cp") for k in starts_at])
+    for k, kind in order:
+        if kind == "ptp":
+            segs.append(("ptp", k))
+        else:
+            segs.append(("cp", k - 1, run_of_start[k]))
+    del i, cp_idx
+
+    tol_rad = math.radians(tolerance_deg)
+    vplan = vmax * (1.0 - margin)
+    aplan = amax * (1.0 - margin)
+    planner = PTPPlanner(vmax, amax, jmax)
+    segments: list = []
+    runs: dict[int, _Run] = {}
+    achievable = np.full(N, np.nan)
+    limited = np.zeros(N, bool)
+    knots_total = 0
+    dense_total = 0
+    fallback_lines: list[int] = []
+    clock["prepare"] += _time.perf_counter() - t_start
+    for seg in segs:
+        if seg[0] == "ptp":
+            t0 = _time.perf_counter()
+            k = seg[1]
+            plan = planner.plan(Q[k - 1], Q[k])
+            clock["ruckig"] += _time.perf_counter() - t0
+            if not plan.ok:
+                return failed(f"line {int(L[k])}: PTP move cannot be planned: {plan.message}")
+            segments.append(PTPSegment(0.0, plan, Q[k - 1].copy(), Q[k].copy(), k, int(tool_group[k])))
+            continue
+        a, b = seg[1], seg[2]
+        t0 = _time.perf_counter()
+        run = _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tolerance_mm, tol_rad, tcp_margin,
+                           grid_per_knot, min_intervals)
+        knots_total += run.knots_count
+        dense_total += run.dense_count
+        fallback_lines += list(run.fallback_lines)
+        clock["prepare"] += _time.perf_counter() - t0
+        if run.spline is None:  # the run does not move
+            zero = planner.plan(Q[a], Q[a])
+            segments.append(PTPSegment(0.0, zero, Q[a].copy(), Q[a].copy(), b, run.tool_id))
+            continue
+        t0 = _time.perf_counter()
+        msg = _solve_run(robot, run, vplan, aplan)
+        clock["toppra"] += _time.perf_counter() - t0
+        if msg:
+            return failed(f"lines {int(L[a + 1])}-{int(L[b])}: {msg}")
+        runs[len(segments)] = run
+        segments.append(_segment(run))
+        ach, lim = _achievable(run, V, tcp_margin)
+        achievable[a + 1 : b + 1] = ach
+        limited[a + 1 : b + 1] = lim
+
+    # verify, re-plan runs with samples over half the tolerance, verify again
+    replans = 0
+    traj = Trajectory(robot, relay(segments), tools, L, Q[0])
+    t0 = _time.perf_counter()
+    found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance)
+    clock["verify"] += _time.perf_counter() - t0
+    for _ in range(max_replans):
+        if found.hot_times.size == 0:
+            break
+        sid = np.clip(np.searchsorted(traj.starts, found.hot_times, side="right") - 1, 0, len(traj.segments) - 1)
+        touched = False
+        for k in np.unique(sid):
+            if int(k) not in runs:
+                continue
+            run = runs[int(k)]
+            seg = traj.segments[int(k)]
+            iv = seg.interval(found.hot_times[sid == k] - seg.t0)
+            run.grid = refine_grid(run.grid, iv)
+            t1 = _time.perf_counter()
+            msg = _solve_run(robot, run, vplan, aplan)
+            clock["toppra"] += _time.perf_counter() - t1
+            if msg:
+                return failed(f"lines {int(L[run.first + 1])}-{int(L[run.last])}: {msg}")
+            segments[int(k)] = _segment(run)
+            touched = True
+            replans += 1
+        if not touched:
+            break
+        traj = Trajectory(robot, relay(segments), tools, L, Q[0])
+        t1 = _time.perf_counter()
+        found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance)
+        clock["verify"] += _time.perf_counter() - t1
+    ver = found.verification
+
+    # per-point times and profile speeds
+    times = np.zeros(N)
+    prof_v = np.full(N, np.nan)
+    for seg in traj.segments:
+        if isinstance(seg, CPSegment):
+            idx = seg.point_index
+            times[idx] = seg.t0 + seg.time_at(seg.point_s)
+        else:
+            times[seg.point] = seg.t0 + seg.duration
+    for k, run in runs.items():
+        seg = traj.segments[k]
+        q1 = run.spline(run.point_s, 1)
+        p1 = np.linalg.norm(np.einsum("mij,mj->mi", run.J_points[:, :3, :], q1), axis=1)
+        prof_v[run.first : run.last + 1] = p1 * seg.speed_at(run.point_s) / 1000.0
+    limited_lines = tuple(sorted(set(L[limited].tolist())))
+    notes = []
+    if fallback_lines:
+        notes.append(f"joint interpolation where IK could not follow the line (lines {', '.join(map(str, sorted(set(fallback_lines))[:10]))})")
+    if not ver.passed:
+        w = ver.worst
+        what = {"joint_velocity": "joint velocity", "joint_acceleration": "joint acceleration", "tcp_speed": "TCP speed"}.get(w.quantity, w.quantity)
+        axis = f" {robot.joint_names[w.axis]}" if w.axis >= 0 else ""
+        status, msg = TimingStatus.FAILED, (
+            f"verification at {ver.rate_hz:g} Hz: {what}{axis} at {w.ratio * 100:.2f} % of its limit "
+            f"(t = {w.time_s:.3f} s, line {w.line}); allowed {100 * (1 + ver.tolerance):.1f} %"
+        )
+    elif limited.any():
+        status, msg = TimingStatus.LIMITED, f"programmed speed not held on {int(limited.sum())} motions (lines {_ranges(limited_lines)})"
+    else:
+        status, msg = TimingStatus.OK, "ok"
+    if notes:
+        msg += "; " + "; ".join(notes)
+    stats = TimingStats(
+        N, len(runs), sum(isinstance(s, PTPSegment) for s in traj.segments) - 0, dense_total, knots_total,
+        int(sum(r.grid.size for r in runs.values())), replans, tuple((k, v) for k, v in clock.items()),
+    )
+    return TimingResult(status, msg, traj.duration, times, achievable, prof_v, limited, limited_lines, ver.peak_jerk, ver, traj, stats)
+
+
+# ---------------------------------------------------------------------------
+
+
+def _arr(v, shape, name, dtype=np.float64):
+    a = np.asarray(v, dtype=dtype)
+    if a.shape != shape:
+        raise InputError(f"timing: {name} must have shape {shape}, got {a.shape}")
+    return a
+
+
+def _ranges(lines: tuple[int, ...], limit: int = 8) -> str:
+    """``"12-15, 20, 31-40"`` for sorted line numbers (first ``limit`` ranges, then "…")."""
+    out = []
+    if not lines:
+        return ""
+    a = b = lines[0]
+    for x in lines[1:]:
+        if x == b + 1:
+            b = x
+            continue
+        out.append(f"{a}-{b}" if b > a else f"{a}")
+        a = b = x
+    out.append(f"{a}-{b}" if b > a else f"{a}")
+    return ", ".join(out[:limit]) + (", …" if len(out) > limit else "")
+
+
+def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv) -> _Run:
+    """Densify, decimate and spline the run of points a..b (motions a+1..b)."""
+    tid = int(tool_group[a + 1])
+    t = tools[tid]
+    q = Q[a : b + 1]
+    p = P[a : b + 1].copy()
+    p[0] = pathmod.tcp_positions_of(robot, q[:1], t)[0]  # the start with this run's tool
+    dense = pathmod.densify(robot, q, p, t, cart[a : b + 1], aux[a : b + 1], tol_mm, tol_rad)
+    u = pathmod.chord_parameter(dense.q, dense.p)
+    m = b - a + 1
+    pos_orig = np.flatnonzero(dense.original)
+    fallback_lines = tuple(int(x) for x in (a + dense.fallback))
+    total = float(u[-1])
+    n = Q.shape[1]
+    if not total > 1e-9:
+        return _Run(a, b, tid, t, None, np.zeros(1), np.zeros(0), np.zeros(m), np.zeros((m, 6, n)), q, np.zeros(1),
+                    dense_count=int(u.size), fallback_lines=fallback_lines)
+    uniq = np.r_[True, np.diff(u) > 1e-9 * max(total, 1.0)]
+    uidx = np.flatnonzero(uniq)
+    ui_of = np.cumsum(uniq) - 1  # dense index -> unique index
+    qu, uu = dense.q[uidx], u[uidx]
+    J = robot.jacobian(qu, pathmod.tool_transform(t))
+    # mandatory knots: original points where the programmed speed changes, ends of fallback motions
+    v_run = V[a : b + 1]
+    must_d = np.zeros(u.size, bool)
+    change = np.flatnonzero(v_run[1:-1] != v_run[2:]) + 1  # run-local j with v_j != v_{j+1}
+    must_d[pos_orig[change]] = True
+    if dense.fallback.size:
+        must_d[pos_orig[dense.fallback]] = True
+        must_d[pos_orig[dense.fallback - 1]] = True
+    must = np.zeros(uidx.size, bool)
+    must[ui_of[np.flatnonzero(must_d)]] = True
+    dec = pathmod.decimate(uu, qu, J, tol_mm, tol_rad, must)
+    keep = dec.keep
+    # the decimation re-parameterized the unique points by arc length: carry it to all points
+    u = dec.u[ui_of]
+    uu = dec.u
+    total = float(uu[-1])
+    knots = uu[keep] / total
+    spline = pathmod.JointSpline(knots, qu[keep])
+    # speed of every knot interval: that of the motion owning its right-end point
+    owner_u = dense.owner[uidx]  # run-local point index owning each unique point
+    knot_cap = V[a + owner_u[keep[1:]]] * 1000.0 * (1.0 - tcp_margin)
+    point_s = u[pos_orig] / total
+    grid = make_grid(knots, per_knot, min_iv)
+    return _Run(a, b, tid, t, spline, knots, knot_cap, point_s, J[ui_of[pos_orig]], q, grid,
+                knots_count=int(knots.size), dense_count=int(u.size), fallback_lines=fallback_lines)
+
+
+def _solve_run(robot, run: _Run, vplan, aplan) -> str:
+    """Bounds and toppra on the run's grid; '' when it worked, else the message."""
+    run.bounds = toppra_adapter.bounds(robot, run.spline, run.grid, run.tool_t, vplan, aplan, run.cap_at)
+    run.profile = toppra_adapter.solve(run.spline, run.bounds, aplan)
+    return "" if run.profile.ok else run.profile.message
+
+
+def _segment(run: _Run) -> CPSegment:
+    pr = run.profile
+    return CPSegment(0.0, run.spline, pr.s, pr.sd, pr.sdd, pr.t, run.point_s, np.arange(run.first, run.last + 1), run.tool_id)
+
+
+def _achievable(run: _Run, V, tcp_margin):
+    """Per motion a+1..b: the TCP speed the joint limits allow over the whole motion (m/s, capped
+    at the programmed speed) and whether the programmed speed is out of reach."""
+    bnd = run.bounds
+    v_joint = np.sqrt(bnd.x_joint) * bnd.p1 / 1000.0  # m/s at the gridpoints
+    ps = run.point_s
+    m = ps.size
+    res = np.full(m, np.inf)
+    # gridpoints inside (s_{j-1}, s_j] belong to motion j; one exactly at s_{j-1} to motion j too
+    right = np.clip(np.searchsorted(ps, bnd.s, side="left"), 1, m - 1)
+    left = np.clip(np.searchsorted(ps, bnd.s, side="right"), 1, m - 1)
+    np.minimum.at(res, right, v_joint)
+    np.minimum.at(res, left, v_joint)
+    at_pts = np.interp(ps, bnd.s, v_joint)
+    res[1:] = np.minimum(res[1:], np.minimum(at_pts[1:], at_pts[:-1]))
+    prog = V[run.first + 1 : run.last + 1]
+    vj = res[1:]
+    lim = vj < prog * (1.0 - tcp_margin) * (1.0 - 1e-6)
+    return np.where(lim, vj, prog), lim
