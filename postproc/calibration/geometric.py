@@ -1,0 +1,698 @@
+"""Geometric error model of a 6-axis arm and its identification from measured positions.
+
+The model lives on the robot's reference chain (``robot.chain``, seed 000 style: each
+joint a translation from its parent, then a rotation about its own x, y or z axis; at
+q = 0 every joint frame keeps the base orientation). Between the nominal translation of
+link k and the rotation of joint k the model inserts small elementary transforms whose
+amplitudes are the parameters. The set is minimal and non-singular (Schröer; seed 003
+§3.1), chosen per pair of consecutive joint axes u (joint k−1) and w (joint k):
+
+* **non-parallel axes** (DH-like): translation along u (DH d), translation along the
+  common normal n = u × w (DH a), rotation about n (DH α), and the zero offset of
+  joint k−1 (DH θ);
+* **parallel axes** (the A2/A3 pair, Hayati): translation along the radial direction r
+  from axis k−1 to axis k (a), rotation about r (α), rotation about w × r (Hayati β),
+  and the zero offset of joint k−1 — no translation along the axes, which is not defined;
+* the zero offset of the last joint; the base frame (robot base in the measuring
+  instrument's frame, 6 parameters: translation, then Rx·Ry·Rz at the robot origin) and
+  the measured point on the tool (3, flange frame).
+
+That is 4 per pair + 1 + 6 + 3 = 30 for a 6-axis arm, of which 27 are identifiable from
+positions: the zero offset of A1 and the translation along A1 (θ1, L1) act exactly like
+the base frame's rotation and height, and θ6 like a rotation of the tool point about the
+flange axis. :func:`identify` finds such parameters automatically (QR of the column-scaled
+identification Jacobian, columns in priority order base, tool, joints), keeps them at
+nominal and reports what they merge with.
+
+Optional joint compliance under gravity (``compliance=True``): A2 and A3 turn by
+``κ·r`` where r (m) is the horizontal distance of the wrist centre from that joint's axis
+in the nominal model (a torque proxy for a floor-mounted arm; mass × g merges into κ).
+
+Parameter names: ``base.tx`` … ``base.rz``, ``tool.x`` … ``tool.z``, ``A2.tx`` (link to A2,
+translation along its local x), ``A3.rz`` (rotation about local z), ``A4.theta`` (zero offset
+of A4: the true axis value is the controller value plus the offset), ``A2.compliance``.
+Units inside: mm, rad, rad/m; files and reports use mm, deg and deg/m. The names of
+seed 003 table 1 map to these for the KUKA arms of the library (:data:`COMET_NAMES`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+from postproc.errors import InputError
+from postproc.kinematics import Robot
+from postproc.kinematics.frames import (
+    abc_from_rotation,
+    rot_axis,
+    rotation_from_abc,
+    transform,
+)
+
+_XYZ = "xyz"
+
+#: Seed 003 table 1 names → parameters of this model (KUKA arms of the library: A1 at the A2
+#: height, upper arm along x at A2 = 0, A4 axis along the forearm).
+COMET_NAMES = {
+    "theta1": "A1.theta",
+    "theta2": "A2.theta",
+    "theta3": "A3.theta",
+    "theta4": "A4.theta",
+    "theta5": "A5.theta",
+    "theta6": "A6.theta",
+    "L1": "A2.tz",  # base to A2 height (c1), along the A1 axis
+    "L2": "A2.tx",  # A1 axis to A2 axis (a1)
+    "L3": "A3.tx",  # upper arm (c2)
+    "L5": "A5.tx",  # forearm (c3), along the A4 axis
+}
+
+#: Seed 003 table 1: the offsets COMET identified on a KR 125 (deg, mm). θ6 is printed equal to θ5.
+COMET_TABLE1 = {
+    "theta1": 0.00917,
+    "theta2": -0.10019,
+    "theta3": 0.04798,
+    "theta4": 0.05242,
+    "theta5": -0.21941,
+    "theta6": -0.21941,
+    "L1": 1.01343,
+    "L2": 1.48882,
+    "L3": 0.39679,
+    "L5": -0.50421,
+}
+
+#: The parameter subset COMET optimised (seed 003 §4.2): six zero offsets and four lengths.
+COMET_SUBSET = tuple(COMET_NAMES.values())
+
+#: Relative |R_ii| of the column-scaled QR below which a parameter counts as unidentifiable.
+RANK_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One model parameter. ``kind``: ``"translation"`` (mm), ``"rotation"`` (rad),
+    ``"compliance"`` (rad per m of lever); ``group``: ``"base"``, ``"tool"`` or ``"joint"``;
+    ``link``: index of the joint on the path (0 = A1), −1 for the base, 6 for the tool;
+    ``axis``: local direction 0, 1, 2 (x, y, z)."""
+
+    name: str
+    group: str
+    kind: str
+    link: int
+    axis: int
+    label: str
+
+    @property
+    def unit(self) -> str:
+        """Unit in files and reports: mm, deg or deg/m."""
+        return {"translation": "mm", "rotation": "deg", "compliance": "deg/m"}[self.kind]
+
+    @property
+    def to_file(self) -> float:
+        """Factor from the internal unit to the file unit."""
+        return 1.0 if self.kind == "translation" else 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class _Link:
+    name: str
+    xyz: NDArray[np.float64]
+    axis: int
+    qi: int
+    coeff: float
+    offset: float
+
+
+class ErrorModel:
+    """The parameterization of one robot: parameters, and forward model and Jacobian.
+
+    ``values`` vectors (P,) hold the parameters in internal units (mm, rad, rad/m), in the
+    order of :attr:`params`. The base parameters are deltas on a reference base
+    ``base0`` (4, 4) (robot base → world) and the tool parameters deltas on ``tool0`` (3,).
+    """
+
+    def __init__(self, robot: Robot, *, compliance: bool = False):
+        if robot.opw is None or robot.n_axes != 6:
+            raise InputError(f"{robot.id}: geometric calibration needs a 6-axis serial arm (OPW), not a palletizer")
+        ch = robot.chain
+        path = ch.path_to(ch.flange_parent)
+        if len(path) != 6:
+            raise InputError(f"{robot.id}: the chain to the flange must have 6 joints, has {len(path)}")
+        links = []
+        for k in path:
+            j = ch.joints[k]
+            nz = [i for i, c in enumerate(j.coeffs) if c != 0.0]
+            if j.axis is None or len(nz) != 1 or j.passive:
+                raise InputError(f"{robot.id}: joint {j.name} must be an active joint with one axis for calibration")
+            links.append(_Link(j.name, np.array(j.xyz, dtype=np.float64), _XYZ.index(j.axis), nz[0],
+                               float(j.coeffs[nz[0]]), float(j.offset)))
+        if sorted(lk.qi for lk in links) != list(range(6)):
+            raise InputError(f"{robot.id}: each axis must drive exactly one chain joint")
+        self.robot = robot
+        self.links = tuple(links)
+        self.compliance = compliance
+        F = np.eye(4)
+        F[:3, :3] = np.array(ch.flange_rot, dtype=np.float64)
+        F[:3, 3] = ch.flange_xyz
+        self.flange = F
+        self.reach = float(sum(np.linalg.norm(lk.xyz) for lk in links[1:]) + np.linalg.norm(ch.flange_xyz))
+        self.params = self._build_params()
+        self.names = tuple(p.name for p in self.params)
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self._plan = self._build_plan()
+
+    # -- parameter set -------------------------------------------------------
+    def _build_params(self) -> tuple[Parameter, ...]:
+        P: list[Parameter] = []
+        for a in range(3):
+            P.append(Parameter(f"base.t{_XYZ[a]}", "base", "translation", -1, a, f"base frame translation {_XYZ[a]}"))
+        for a in range(3):
+            P.append(Parameter(f"base.r{_XYZ[a]}", "base", "rotation", -1, a, f"base frame rotation about {_XYZ[a]}"))
+        for a in range(3):
+            P.append(Parameter(f"tool.{_XYZ[a]}", "tool", "translation", 6, a, f"measured point on the tool, {_XYZ[a]}"))
+        L = self.links
+        for k, lk in enumerate(L):
+            if k > 0:
+                prev = L[k - 1]
+                u, w = prev.axis, lk.axis
+                if u != w:  # perpendicular base axes: DH d, a, alpha
+                    n = 3 - u - w
+                    P.append(Parameter(f"{lk.name}.t{_XYZ[u]}", "joint", "translation", k, u,
+                                       f"{prev.name}→{lk.name}: translation along the {prev.name} axis (DH d)"))
+                    P.append(Parameter(f"{lk.name}.t{_XYZ[n]}", "joint", "translation", k, n,
+                                       f"{prev.name}→{lk.name}: translation along the common normal (DH a)"))
+                    P.append(Parameter(f"{lk.name}.r{_XYZ[n]}", "joint", "rotation", k, n,
+                                       f"{prev.name}→{lk.name}: twist about the common normal (DH alpha)"))
+                else:  # parallel: Hayati a, alpha, beta
+                    perp = [a for a in range(3) if a != w]
+                    r = max(perp, key=lambda a: abs(lk.xyz[a]))
+                    if abs(lk.xyz[r]) < 1e-9:
+                        raise InputError(f"{self.robot.id}: parallel axes {prev.name}, {lk.name} coincide")
+                    b = 3 - w - r
+                    P.append(Parameter(f"{lk.name}.t{_XYZ[r]}", "joint", "translation", k, r,
+                                       f"{prev.name}→{lk.name}: length along the radial direction (Hayati a)"))
+                    P.append(Parameter(f"{lk.name}.r{_XYZ[r]}", "joint", "rotation", k, r,
+                                       f"{prev.name}→{lk.name}: rotation about the radial direction (Hayati alpha)"))
+                    P.append(Parameter(f"{lk.name}.r{_XYZ[b]}", "joint", "rotation", k, b,
+                                       f"{prev.name}→{lk.name}: rotation about the third direction (Hayati beta)"))
+            P.append(Parameter(f"{lk.name}.theta", "joint", "rotation", k, lk.axis, f"{lk.name} zero offset"))
+            if self.compliance and lk.qi in (1, 2):
+                P.append(Parameter(f"{lk.name}.compliance", "joint", "compliance", k, lk.axis,
+                                   f"{lk.name} compliance under gravity (angle per m of horizontal lever)"))
+        return tuple(P)
+
+    def _build_plan(self):
+        """Per link: translation param indices/axes, rotation (index, axis) in order, theta, compliance."""
+        plan = []
+        for k in range(6):
+            tr = [(i, p.axis) for i, p in enumerate(self.params) if p.link == k and p.kind == "translation"]
+            ro = [(i, p.axis) for i, p in enumerate(self.params)
+                  if p.link == k and p.kind == "rotation" and not p.name.endswith(".theta")]
+            th = self._index_of(f"{self.links[k].name}.theta")
+            co = self._index_of(f"{self.links[k].name}.compliance")
+            plan.append((tr, ro, th, co))
+        return plan
+
+    def _index_of(self, name: str) -> int | None:
+        return next((i for i, p in enumerate(self.params) if p.name == name), None)
+
+    def index(self, name: str) -> int:
+        """Position of a parameter by name (aliases of :data:`COMET_NAMES` accepted)."""
+        name = COMET_NAMES.get(name, name)
+        if name not in self._index:
+            raise InputError(f"unknown calibration parameter {name!r}; known: {', '.join(self.names)}")
+        return self._index[name]
+
+    def zeros(self) -> NDArray[np.float64]:
+        return np.zeros(len(self.params))
+
+    # -- gravity lever (compliance) ------------------------------------------
+    def levers_m(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Horizontal distance (m) of the wrist centre from the A2 and A3 axes, (N, 2), nominal geometry."""
+        p = self.robot.opw
+        th = q * np.asarray(p.signs, dtype=np.float64) - np.asarray(p.offsets)
+        t23 = th[:, 1] + th[:, 2]
+        r3 = p.c3 * np.sin(t23) + p.a2 * np.cos(t23)
+        r2 = p.c2 * np.sin(th[:, 1]) + r3
+        return np.stack([r2, r3], axis=1) * 1e-3
+
+    # -- constant transforms --------------------------------------------------
+    def base_transform(self, values: NDArray[np.float64], base0: NDArray[np.float64]) -> NDArray[np.float64]:
+        """robot2world = base0 · Trans(tx, ty, tz) · Rx(rx) · Ry(ry) · Rz(rz)."""
+        v = values[:6]
+        R = rot_axis("x", v[3]) @ rot_axis("y", v[4]) @ rot_axis("z", v[5])
+        return base0 @ transform(R, v[:3])
+
+    def link_transforms(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Constant part of each link, (6, 4, 4): Trans(xyz) · Trans(δ) · rotations (in order)."""
+        M = np.zeros((6, 4, 4))
+        for k, (tr, ro, _, _) in enumerate(self._plan):
+            t = self.links[k].xyz.copy()
+            for i, a in tr:
+                t[a] += values[i]
+            R = np.eye(3)
+            for i, a in ro:
+                R = R @ rot_axis(_XYZ[a], values[i])
+            M[k] = transform(R, t)
+        return M
+
+    def joint_terms(self, values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Zero offsets (6,) rad and compliances (6,) rad/m per link (0 where absent)."""
+        th = np.zeros(6)
+        co = np.zeros(6)
+        for k, (_, _, ti, ci) in enumerate(self._plan):
+            if ti is not None:
+                th[k] = values[ti]
+            if ci is not None:
+                co[k] = values[ci]
+        return th, co
+
+    def angles(self, values: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Chain angles (N, 6) rad of the model for controller joints q (N, 6)."""
+        th, co = self.joint_terms(values)
+        A = np.empty((q.shape[0], 6))
+        lev = self.levers_m(q) if np.any(co) else None
+        for k, lk in enumerate(self.links):
+            a = q[:, lk.qi] + th[k]
+            if co[k] != 0.0:
+                a = a + co[k] * lev[:, lk.qi - 1]
+            A[:, k] = lk.coeff * a + lk.offset
+        return A
+
+    # -- forward model and identification Jacobian ----------------------------
+    def positions(self, values, q, base0, tool0, jacobian: bool = False):
+        """World positions (N, 3) mm of the measured point, and optionally d/d(values) (N, 3, P).
+
+        Analytic: a translation along local axis e contributes R·e, a rotation about e at
+        origin o contributes (R·e) × (p − o), with R, o the frame before that element.
+        """
+        values = np.asarray(values, dtype=np.float64)
+        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        n = q.shape[0]
+        B = self.base_transform(values, base0)
+        M = self.link_transforms(values)
+        ang = self.angles(values, q)
+        _, co = self.joint_terms(values)
+        tool = np.asarray(tool0, dtype=np.float64) + values[6:9]
+        cols_t: list[tuple[int, NDArray]] = []  # (param index, world direction (N,3) or (3,))
+        cols_r: list[tuple[int, NDArray, NDArray, NDArray | None]] = []  # (index, axis, origin, scale)
+        if jacobian:
+            R0, o0 = base0[:3, :3], base0[:3, 3]
+            for a in range(3):
+                cols_t.append((a, R0[:, a]))
+            o1 = o0 + R0 @ values[:3]
+            R = R0
+            for a in range(3):
+                cols_r.append((3 + a, R[:, a], o1, None))
+                R = R @ rot_axis(_XYZ[a], values[3 + a])
+            lev = self.levers_m(q) if self.compliance else None
+        T = np.broadcast_to(B, (n, 4, 4)).copy()
+        for k, (tr, ro, ti, ci) in enumerate(self._plan):
+            lk = self.links[k]
+            if jacobian:
+                T = T @ transform(None, lk.xyz)
+                Rk = T[:, :3, :3]
+                for i, a in tr:
+                    cols_t.append((i, Rk[:, :, a].copy()))
+                dt = np.zeros(3)
+                for i, a in tr:
+                    dt[a] += values[i]
+                T = T @ transform(None, dt)
+                for i, a in ro:
+                    cols_r.append((i, T[:, :3, a].copy(), T[:, :3, 3].copy(), None))
+                    T = T @ transform(rot_axis(_XYZ[a], values[i]))
+                z, o = T[:, :3, lk.axis].copy(), T[:, :3, 3].copy()
+                if ti is not None:
+                    cols_r.append((ti, z, o, np.full(n, lk.coeff)))
+                if ci is not None:
+                    cols_r.append((ci, z, o, lk.coeff * lev[:, lk.qi - 1]))
+            else:
+                T = T @ M[k]
+            Rj = np.zeros((n, 4, 4))
+            Rj[:, :3, :3] = rot_axis(_XYZ[lk.axis], ang[:, k])
+            Rj[:, 3, 3] = 1.0
+            T = T @ Rj
+        T = T @ self.flange
+        p = T[:, :3, 3] + T[:, :3, :3] @ tool
+        if not jacobian:
+            return p
+        J = np.zeros((n, 3, len(self.params)))
+        for i, d in cols_t:
+            J[:, :, i] = d
+        for i in range(3):
+            J[:, :, 6 + i] = T[:, :3, i]
+        for i, z, o, s in cols_r:
+            c = np.cross(z, p - o)
+            J[:, :, i] = c if s is None else c * s[:, None]
+        del co
+        return p, J
+
+    def chain_poses(self, values, q, tool2flange=None) -> NDArray[np.float64]:
+        """Flange (or TCP) poses (N, 4, 4) of the model in the robot base frame (base parameters not applied)."""
+        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        M = self.link_transforms(values)
+        ang = self.angles(values, q)
+        T = np.broadcast_to(np.eye(4), (q.shape[0], 4, 4)).copy()
+        for k, lk in enumerate(self.links):
+            Rj = np.zeros((q.shape[0], 4, 4))
+            Rj[:, :3, :3] = rot_axis(_XYZ[lk.axis], ang[:, k])
+            Rj[:, 3, 3] = 1.0
+            T = T @ M[k] @ Rj
+        T = T @ self.flange
+        return T if tool2flange is None else T @ tool2flange
+
+
+# ---------------------------------------------------------------------------
+# identified model
+
+
+@dataclass
+class GeometricModel:
+    """An identified (or simulated) robot: joint parameters, base frame and measured tool point.
+
+    ``values`` (P,) internal units in the order of ``model.names``; base and tool entries are
+    zero (folded into ``robot2world`` and ``tool_point``). ``status`` per parameter:
+    ``"identified"``, ``"nominal"`` (kept at its value by choice) or ``"merged"`` (not
+    identifiable, merged with ``merged_with``). ``se`` standard errors (NaN if not identified).
+    """
+
+    model: ErrorModel
+    values: NDArray[np.float64]
+    robot2world: NDArray[np.float64]
+    tool_point: NDArray[np.float64]
+    status: tuple[str, ...] = ()
+    se: NDArray[np.float64] | None = None
+    merged_with: dict[str, list[str]] = field(default_factory=dict)
+
+    @property
+    def robot(self) -> Robot:
+        return self.model.robot
+
+    def value(self, name: str) -> float:
+        """A parameter in file units (mm, deg, deg/m)."""
+        i = self.model.index(name)
+        return float(self.values[i] * self.model.params[i].to_file)
+
+    def world_positions(self, q: ArrayLike, tool_point: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Positions (N, 3) mm of the measured point (or ``tool_point``) in the world frame."""
+        tp = self.tool_point if tool_point is None else np.asarray(tool_point, dtype=np.float64)
+        return self.model.positions(self.values, q, self.robot2world, tp)
+
+    def poses(self, q: ArrayLike, tool2flange: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Model flange (or TCP) poses (N, 4, 4) in the robot base frame."""
+        return self.model.chain_poses(self.values, q, None if tool2flange is None else np.asarray(tool2flange))
+
+    def world_poses(self, q: ArrayLike, tool2flange: ArrayLike | None = None) -> NDArray[np.float64]:
+        return self.robot2world @ self.poses(q, tool2flange)
+
+
+# ---------------------------------------------------------------------------
+# identification
+
+
+@dataclass
+class Identification:
+    """Result of :func:`identify`: the model and the statistics of the report."""
+
+    result: GeometricModel
+    identified: tuple[str, ...]
+    merged: dict[str, list[str]]
+    statistics: dict
+    residuals_before: NDArray[np.float64]  # (N,) distances mm, nominal model with fitted base and tool
+    residuals_after: NDArray[np.float64]  # (N,) distances mm
+    validation_before: NDArray[np.float64] | None = None
+    validation_after: NDArray[np.float64] | None = None
+
+    def parameter_table(self) -> list[dict]:
+        """Rows: name, label, value, se (file units), unit, status, merged_with."""
+        g = self.result
+        rows = []
+        for i, p in enumerate(g.model.params):
+            rows.append({
+                "name": p.name,
+                "label": p.label,
+                "value": float(g.values[i] * p.to_file),
+                "se": None if g.se is None or not np.isfinite(g.se[i]) else float(g.se[i] * p.to_file),
+                "unit": p.unit,
+                "status": g.status[i],
+                "merged_with": self.merged.get(p.name, []),
+            })
+        return rows
+
+
+def kabsch(P: NDArray[np.float64], Q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rigid transform (4, 4) T minimizing Σ‖T·P − Q‖² for point sets (N, 3)."""
+    cp, cq = P.mean(axis=0), Q.mean(axis=0)
+    H = (P - cp).T @ (Q - cq)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    return transform(R, cq - R @ cp)
+
+
+def rank_select(J: NDArray[np.float64], candidates: NDArray[np.int64], tol: float = RANK_TOL):
+    """Identifiable columns of J (m, P) among ``candidates`` (in priority order).
+
+    The columns are scaled to unit norm and factorized by QR *in the given order*; a column
+    whose |R_ii| (its part orthogonal to the columns before it) is below ``tol`` adds nothing
+    and is dropped. Returns (kept indices, dropped indices, |R_ii| per candidate).
+    """
+    A = J[:, candidates]
+    nrm = np.linalg.norm(A, axis=0)
+    ok = nrm > 1e-12 * max(nrm.max(), 1e-300)
+    A = A / np.where(ok, nrm, 1.0)
+    R = scipy.linalg.qr(A, mode="r")[0]
+    d = np.abs(np.diag(R)) if R.shape[0] >= R.shape[1] else np.abs(np.concatenate([np.diag(R), np.zeros(R.shape[1] - R.shape[0])]))
+    keep = (d > tol) & ok
+    return candidates[keep], candidates[~keep], d
+
+
+def _merged_with(Js: NDArray[np.float64], kept: NDArray[np.int64], dropped: NDArray[np.int64], names) -> dict:
+    """For each dropped column: the kept parameters that reproduce it (|coefficient| ≥ 10 % of the largest)."""
+    out: dict[str, list[str]] = {}
+    if len(dropped) == 0:
+        return out
+    K = Js[:, kept]
+    coef, *_ = np.linalg.lstsq(K, Js[:, dropped], rcond=None)
+    for j, d in enumerate(dropped):
+        c = np.abs(coef[:, j])
+        if c.max() <= 0:
+            out[names[d]] = []
+            continue
+        order = np.argsort(-c)
+        out[names[d]] = [names[kept[i]] for i in order if c[i] >= 0.1 * c.max()]
+    return out
+
+
+def _scaled(model: ErrorModel, J: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Columns in comparable units: rotations as displacements at the reach (× 1/reach)."""
+    s = np.array([1.0 / model.reach if p.kind != "translation" else 1.0 for p in model.params])
+    return J * s
+
+
+def observability(model: ErrorModel, J: NDArray[np.float64], n_poses: int) -> dict:
+    """Singular-value measures of a stacked identification Jacobian (3N, p) of the kept parameters.
+
+    Columns are first put in comparable units (rotations × reach, compliance × reach · 1 m).
+    ``O1`` (Borm & Menq 1991): geometric mean of the singular values over √N (N poses);
+    ``condition``: σ_max / σ_min of the unit-norm column-scaled matrix; ``D``: log det(JᵀJ).
+    """
+    s = np.linalg.svd(J, compute_uv=False)
+    nrm = np.linalg.norm(J, axis=0)
+    su = np.linalg.svd(J / np.where(nrm > 0, nrm, 1.0), compute_uv=False)
+    with np.errstate(divide="ignore"):
+        logs = np.log(s)
+    return {
+        "O1": float(np.exp(logs.mean()) / math.sqrt(n_poses)) if len(s) else 0.0,
+        "condition": float(su[0] / su[-1]) if len(su) and su[-1] > 0 else math.inf,
+        "D_logdet": float(2.0 * logs.sum()),
+        "sigma_min": float(s[-1]) if len(s) else 0.0,
+        "sigma_max": float(s[0]) if len(s) else 0.0,
+    }
+
+
+def _fold(model: ErrorModel, x: NDArray[np.float64], base0, tool0):
+    """Move the base and tool deltas into robot2world and the tool point."""
+    B = model.base_transform(x, base0)
+    t = tool0 + x[6:9]
+    y = x.copy()
+    y[:9] = 0.0
+    return y, B, t
+
+
+def _distances(model, x, q, base0, tool0, P) -> NDArray[np.float64]:
+    return np.linalg.norm(model.positions(x, q, base0, tool0) - P, axis=1)
+
+
+def _stats(d: NDArray[np.float64]) -> dict:
+    return {"rms_mm": float(np.sqrt(np.mean(d * d))), "mean_mm": float(d.mean()), "max_mm": float(d.max())}
+
+
+def resolve_subset(model: ErrorModel, params) -> NDArray[np.int64]:
+    """Indices of the parameters to estimate: ``"full"``, ``"comet"`` or a list of names; base and tool always."""
+    if params is None or params == "full":
+        idx = list(range(len(model.params)))
+    else:
+        names = COMET_SUBSET if params == "comet" else params
+        if isinstance(names, str):
+            raise InputError(f"unknown parameter set {params!r} (use 'full', 'comet' or a list of names)")
+        idx = list(range(9)) + sorted({model.index(n) for n in names} - set(range(9)))
+    if not model.compliance:
+        return np.array(idx, dtype=np.int64)
+    extra = [i for i, p in enumerate(model.params) if p.kind == "compliance" and i not in idx]
+    return np.array(sorted(idx + extra), dtype=np.int64)
+
+
+def identify(
+    robot: Robot,
+    joints: ArrayLike,
+    measured: ArrayLike,
+    *,
+    tool_point: ArrayLike = (0.0, 0.0, 0.0),
+    params="full",
+    compliance: bool = False,
+    validation: tuple[ArrayLike, ArrayLike] | None = None,
+    rank_tol: float = RANK_TOL,
+    base_guess: ArrayLike | None = None,
+) -> Identification:
+    """Identify the geometric parameters from measured positions.
+
+    ``joints`` (N, 6) rad as the controller reported them; ``measured`` (N, 3) mm positions of
+    the measured point in the instrument (world) frame; ``tool_point`` (3,) its nominal
+    position in the flange frame (a starting value; it is identified). ``params``: ``"full"``
+    (all 30), ``"comet"`` (zero offsets and L1, L2, L3, L5 of seed 003, plus base and tool),
+    or a list of names. ``validation``: held-out (joints, measured) in the same frame.
+
+    Steps: base from a rigid fit of the nominal positions (Kabsch) unless ``base_guess``
+    (robot2world, 4×4) is given; Levenberg–Marquardt on base and tool alone (the
+    "before" model: nominal kinematics, best placed); identifiable parameters by QR of the
+    column-scaled Jacobian in priority order (base, tool, then joints A1 → A6); LM
+    (``scipy.optimize.least_squares(method="lm", x_scale="jac")``, analytic Jacobian) on
+    those; standard errors from s²·(JᵀJ)⁻¹ with s² = RSS / (3N − p).
+    """
+    q = np.asarray(joints, dtype=np.float64)
+    P = np.asarray(measured, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 6 or P.shape != (q.shape[0], 3):
+        raise InputError(f"joints must be (N, 6) and positions (N, 3), got {q.shape} and {P.shape}")
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(P))):
+        raise InputError("joints and positions must be finite")
+    n = q.shape[0]
+    model = ErrorModel(robot, compliance=compliance)
+    subset = resolve_subset(model, params)
+    if 3 * n < len(subset) - 3:
+        raise InputError(f"{n} poses give {3 * n} equations, fewer than the parameters to identify")
+    tool0 = np.asarray(tool_point, dtype=np.float64).reshape(3)
+    x = model.zeros()
+    if base_guess is None:
+        base0 = kabsch(model.positions(x, q, np.eye(4), tool0), P)
+    else:
+        base0 = np.asarray(base_guess, dtype=np.float64)
+
+    def solve(free: NDArray[np.int64], x0: NDArray[np.float64], b0, t0):
+        def fun(z):
+            xx = x0.copy()
+            xx[free] = z
+            return (model.positions(xx, q, b0, t0) - P).ravel()
+
+        def jac(z):
+            xx = x0.copy()
+            xx[free] = z
+            return model.positions(xx, q, b0, t0, jacobian=True)[1].reshape(3 * n, -1)[:, free]
+
+        method = "lm" if 3 * n >= len(free) else "trf"
+        res = least_squares(fun, x0[free], jac=jac, method=method, x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        xx = x0.copy()
+        xx[free] = res.x
+        return xx
+
+    # 1. base and tool only: the nominal robot best placed
+    bt = np.arange(9)
+    x = solve(bt, x, base0, tool0)
+    x, base0, tool0 = _fold(model, x, base0, tool0)
+    before = _distances(model, x, q, base0, tool0, P)
+    x_before, base_before, tool_before = x.copy(), base0.copy(), tool0.copy()
+    # 2. identifiable parameters
+    J = model.positions(x, q, base0, tool0, jacobian=True)[1].reshape(3 * n, -1)
+    kept, dropped, _ = rank_select(J, subset, rank_tol)
+    nrm = np.linalg.norm(J, axis=0)
+    merged = _merged_with(J / np.where(nrm > 0, nrm, 1.0), kept, dropped, model.names)
+    # 3. LM on the kept parameters (twice: a second pass from the first solution's folded base)
+    x = solve(kept, x, base0, tool0)
+    x, base0, tool0 = _fold(model, x, base0, tool0)
+    x = solve(kept, x, base0, tool0)
+    x, base0, tool0 = _fold(model, x, base0, tool0)
+    r, J = model.positions(x, q, base0, tool0, jacobian=True)
+    res = (r - P).ravel()
+    after = np.linalg.norm(r - P, axis=1)
+    Jk = J.reshape(3 * n, -1)[:, kept]
+    dof = 3 * n - len(kept)
+    s2 = float(res @ res) / dof if dof > 0 else math.nan
+    se = np.full(len(model.params), math.nan)
+    _, sv, Vt = np.linalg.svd(Jk, full_matrices=False)
+    if sv[-1] > sv[0] * 1e-14 and dof > 0:
+        cov = (Vt.T / sv**2) @ Vt * s2
+        se[kept] = np.sqrt(np.diag(cov))
+    status = ["nominal"] * len(model.params)
+    for i in kept:
+        status[i] = "identified"
+    for i in dropped:
+        status[i] = "merged"
+    obs = observability(model, _scaled(model, J.reshape(3 * n, -1))[:, kept], n)
+    stats = {
+        "poses": n,
+        "parameters": len(model.params),
+        "estimated": len(kept),
+        "rank_tol": rank_tol,
+        "noise_estimate_mm": math.sqrt(s2) if np.isfinite(s2) else None,
+        **obs,
+        "before": _stats(before),
+        "after": _stats(after),
+    }
+    result = GeometricModel(model, x, base0, tool0, tuple(status), se, merged)
+    ident = Identification(result, tuple(model.names[i] for i in kept), merged, stats, before, after)
+    if validation is not None:
+        qv = np.asarray(validation[0], dtype=np.float64)
+        Pv = np.asarray(validation[1], dtype=np.float64)
+        if qv.ndim != 2 or qv.shape[1] != 6 or Pv.shape != (qv.shape[0], 3):
+            raise InputError("validation joints must be (M, 6) and positions (M, 3)")
+        vb = _distances(model, x_before, qv, base_before, tool_before, Pv)
+        va = _distances(model, x, qv, base0, tool0, Pv)
+        ident.validation_before, ident.validation_after = vb, va
+        stats["validation"] = {"poses": int(qv.shape[0]), "before": _stats(vb), "after": _stats(va)}
+    return ident
+
+
+def geometric_from_file_values(robot: Robot, values_file: dict[str, float], robot2world, tool_point,
+                               status: dict[str, str] | None = None, se_file: dict[str, float] | None = None,
+                               compliance: bool | None = None) -> GeometricModel:
+    """Build a :class:`GeometricModel` from parameters in file units (mm, deg, deg/m) by name."""
+    comp = any(k.endswith(".compliance") for k in values_file) if compliance is None else compliance
+    model = ErrorModel(robot, compliance=comp)
+    x = model.zeros()
+    se = np.full(len(model.params), math.nan)
+    st = ["nominal"] * len(model.params)
+    for k, v in values_file.items():
+        i = model.index(k)
+        x[i] = v / model.params[i].to_file
+    for k, v in (se_file or {}).items():
+        i = model.index(k)
+        se[i] = v / model.params[i].to_file
+    for k, v in (status or {}).items():
+        st[model.index(k)] = v
+    return GeometricModel(model, x, np.asarray(robot2world, dtype=np.float64),
+                          np.asarray(tool_point, dtype=np.float64), tuple(st), se)
+
+
+def xyzabc(T: NDArray[np.float64]) -> list[float]:
+    """X, Y, Z (mm), A, B, C (deg) of a transform, as a list."""
+    abc = np.rad2deg(abc_from_rotation(T[:3, :3]))
+    return [float(v) for v in (*T[:3, 3], *abc)]
+
+
+def from_xyzabc(v: ArrayLike) -> NDArray[np.float64]:
+    v = np.asarray(v, dtype=np.float64)
+    return transform(rotation_from_abc(np.deg2rad(v[3:])), v[:3])
