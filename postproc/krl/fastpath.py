@@ -136,16 +136,23 @@ class FastLines:
 
 def scan(text: str) -> FastLines:
     """Find every line the fast path can take: motion rows and point assignments."""
-    motions = _scan_motions(text)
-    assigned = _scan_point_assignments(text) + _scan_scalar_assignments(text)
+    motions = None
+    if text.count("\n", 0, 400_000) >= _bulk_min_lines() or len(text) > 400_000:
+        from postproc.krl import fastscan
+
+        motions = fastscan.scan(text, _scan_motions)
+    if motions is None:
+        motions = _scan_motions(text)
+    eq_lines = _lines_with(text, "=")
+    assigned = _scan_point_assignments(text, eq_lines) + _scan_scalar_assignments(text, eq_lines)
     if not assigned:
         return motions
-    merged = sorted(
-        [(s, e, i) for s, e, i in zip(motions.line_starts, motions.line_ends, motions.items)]
-        + assigned,
-        key=lambda entry: entry[0],  # the two scans take disjoint lines
-    )
-    return FastLines([m[0] for m in merged], [m[1] for m in merged], [m[2] for m in merged], motions.columns)
+    # the scans take disjoint lines: merge them in source order
+    starts = np.concatenate((np.asarray(motions.line_starts, dtype=np.int64), np.asarray([a[0] for a in assigned], dtype=np.int64)))
+    ends = np.concatenate((np.asarray(motions.line_ends, dtype=np.int64), np.asarray([a[1] for a in assigned], dtype=np.int64)))
+    items = motions.items + [a[2] for a in assigned]
+    order = np.argsort(starts, kind="stable")
+    return FastLines(starts[order].tolist(), ends[order].tolist(), [items[k] for k in order.tolist()], motions.columns)
 
 
 def _body_layout(body: str, cache: dict[tuple[str, ...], _Layout | None]) -> _Layout | None:
@@ -163,6 +170,12 @@ def _body_layout(body: str, cache: dict[tuple[str, ...], _Layout | None]) -> _La
 
 
 _MAX_BATCH_LAYOUTS = 16
+
+
+def _bulk_min_lines() -> int:
+    from postproc.krl import fastscan
+
+    return fastscan.MIN_LINES
 
 
 def _scan_motions(text: str) -> FastLines:
@@ -285,15 +298,34 @@ _AGG_FIELD_RE = re.compile(r"[ \t]*([A-Za-z_][A-Za-z0-9_]*)[ \t]+((?:([+-])[ \t]
 _DIGITS_RE = re.compile(r"\d+")
 
 
-def _scan_point_assignments(text: str) -> list[tuple[int, int, object]]:
+def _lines_with(text: str, char: str) -> list[tuple[int, int, int]]:
+    """(1-based line, start, end) of every line holding ``char``; numpy for ASCII text."""
+    if text.isascii():
+        b = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+        nl = np.flatnonzero(b == 10)
+        starts = np.concatenate(([0], nl + 1))
+        ends = np.concatenate((nl, [b.size]))
+        hit = np.unique(np.searchsorted(starts, np.flatnonzero(b == ord(char)), side="right") - 1)
+        return list(zip((hit + 1).tolist(), starts[hit].tolist(), ends[hit].tolist()))
+    out = []
+    pos = 0
+    for k, line in enumerate(text.split("\n")):
+        if char in line:
+            out.append((k + 1, pos, pos + len(line)))
+        pos += len(line) + 1
+    return out
+
+
+def _scan_point_assignments(text: str, lines=None) -> list[tuple[int, int, object]]:
     """``(line_start, line_end, Assignment)`` for each ``NAME[i] = {numeric fields}`` line."""
     from postproc.krl.ir import Aggregate, Assignment, Field, Span
     from postproc.krl.keywords import KEYWORDS
 
     out: list[tuple[int, int, object]] = []
-    line_no = 1
-    counted_to = 0
-    for m in ASSIGN_RE.finditer(text):
+    for line_no, ls, le in (lines if lines is not None else _lines_with(text, "=")):
+        m = ASSIGN_RE.match(text, ls, le)
+        if m is None:
+            continue
         if m.group("name").upper() in KEYWORDS:
             continue
         body = m.group("body")
@@ -317,9 +349,7 @@ def _scan_point_assignments(text: str) -> list[tuple[int, int, object]]:
         if not ok:
             continue
         start = m.start("lv")
-        line_no += text.count("\n", counted_to, start)
-        counted_to = start
-        column = start - (text.rfind("\n", 0, start) + 1) + 1
+        column = start - ls + 1
         target = "".join(m.group("lv").split()).upper()
         span = Span(line_no, column, start, m.end("agg"))
         out.append((m.start(), m.end(), Assignment(target, Aggregate(None, tuple(fields)), span, m.start("agg"), m.end("agg"))))
@@ -335,15 +365,16 @@ SCALAR_RE = re.compile(
 )
 
 
-def _scan_scalar_assignments(text: str) -> list[tuple[int, int, object]]:
+def _scan_scalar_assignments(text: str, lines=None) -> list[tuple[int, int, object]]:
     """``(line_start, line_end, Assignment)`` for each ``NAME = number`` or ``NAME = #ENUM`` line."""
     from postproc.krl.ir import Assignment, EnumValue, Span
     from postproc.krl.keywords import KEYWORDS
 
     out: list[tuple[int, int, object]] = []
-    line_no = 1
-    counted_to = 0
-    for m in SCALAR_RE.finditer(text):
+    for line_no, ls, le in (lines if lines is not None else _lines_with(text, "=")):
+        m = SCALAR_RE.match(text, ls, le)
+        if m is None:
+            continue
         if m.group("name").upper() in KEYWORDS:
             continue
         enum = m.group("enum")
@@ -355,9 +386,7 @@ def _scan_scalar_assignments(text: str) -> list[tuple[int, int, object]]:
             if m.group("sign") == "-":
                 value = -value
         start = m.start("lv")
-        line_no += text.count("\n", counted_to, start)
-        counted_to = start
-        column = start - (text.rfind("\n", 0, start) + 1) + 1
+        column = start - ls + 1
         target = "".join(m.group("lv").split()).upper()
         span = Span(line_no, column, start, m.end("val"))
         out.append((m.start(), m.end(), Assignment(target, value, span, m.start("val"), m.end("val"))))

@@ -422,26 +422,42 @@ class _Builder:
         starts, ends, items = self.fast.line_starts, self.fast.line_ends, self.fast.items
         i = self.fast_rows_used
         assert starts[i] == start_src, "fast run out of step with the grammar"
-        stop = i + 1
-        while stop < len(starts) and starts[stop] == ends[stop - 1] + 1:
-            stop += 1
-        k = i
-        while k < stop:
-            if isinstance(items[k], int):
-                r = k
-                while r < stop and isinstance(items[r], int):
-                    r += 1
-                first_row = items[k]
-                count = r - k
+        stop = self._run_stop(i)
+        rows = self._row_of_item()[i:stop]
+        # segments of consecutive table rows, and the statements between them
+        is_stmt = rows < 0
+        k = 0
+        n = stop - i
+        cut = np.flatnonzero(np.diff(is_stmt.astype(np.int8)) != 0) + 1
+        bounds = np.concatenate(([0], cut, [n])).tolist()
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if is_stmt[a]:
+                for k in range(a, b):
+                    self._add(items[i + k])
+            else:
+                first_row = int(rows[a])
+                count = b - a
                 self._flush_rows()
                 self.row_parts.append(self._fast_table(first_row, first_row + count))
                 self._add_rows(self.n_rows, self.n_rows + count)
                 self.n_rows += count
-                k = r
-            else:
-                self._add(items[k])
-                k += 1
         self.fast_rows_used = stop
+
+    def _row_of_item(self) -> np.ndarray:
+        if getattr(self, "_rows_cache", None) is None:
+            items = self.fast.items
+            self._rows_cache = np.fromiter((x if isinstance(x, int) else -1 for x in items), dtype=np.int64, count=len(items))
+            s = np.asarray(self.fast.line_starts, dtype=np.int64)
+            e = np.asarray(self.fast.line_ends, dtype=np.int64)
+            # index of the last line of the run each line belongs to
+            brk = np.flatnonzero(s[1:] != e[:-1] + 1)
+            self._run_end = np.concatenate((brk, [len(items) - 1])) if len(items) else np.zeros(0, np.int64)
+        return self._rows_cache
+
+    def _run_stop(self, i: int) -> int:
+        self._row_of_item()
+        j = int(np.searchsorted(self._run_end, i))
+        return int(self._run_end[j]) + 1
 
     def _fast_table(self, i: int, stop: int) -> MotionTable:
         cols = self.fast.columns

@@ -36,6 +36,11 @@ def encode(text: str, encoding: str) -> bytes:
 
 def line_starts(text: str) -> list[int]:
     """Char offsets at which each line starts (lines end at ``\\n``)."""
+    if text.isascii() and len(text) > 100_000:
+        import numpy as np
+
+        nl = np.flatnonzero(np.frombuffer(text.encode("ascii"), dtype=np.uint8) == 10)
+        return [0] + (nl + 1).tolist()
     starts = [0]
     find = text.find
     pos = find("\n")

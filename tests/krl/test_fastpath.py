@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -88,3 +89,66 @@ def test_table_memory_per_motion() -> None:
     assert len(prog.motions) == n
     assert prog.motions.nbytes / n <= 200
     assert len(prog.statements) == 3  # def, one MotionRows, end
+
+
+@st.composite
+def cam_program(draw) -> str:
+    """Many CAM-style lines (the bulk scanner's input), with the odd line mixed in."""
+    n = draw(st.integers(1, 60))
+    lines = []
+    for _ in range(n):
+        choice = draw(st.integers(0, 9))
+        if choice < 6:
+            vals = draw(st.lists(numbers(), min_size=6, max_size=6))
+            sep = draw(st.sampled_from([", ", ",", " , "]))
+            extra = draw(st.sampled_from(["", ", S 'B010', T 'B000010'", ", S 6, T 27", ", E1 0.0, E2 850.0, E3 0, E4 0, E5 0, E6 0", ", S 99999, T 1", ", S 6.5, T 1"]))
+            kind = draw(st.sampled_from(["LIN", "PTP", "lin", "SLIN"]))
+            body = sep.join(f"{k} {v}" for k, v in zip("XYZABC", vals))
+            lines.append(f"{draw(BLANK)}{kind} {{{body}{extra}}}{draw(st.sampled_from(APPROX))}{draw(st.sampled_from(['', ' ; step 12', ';1.5e3']))}")
+        elif choice == 6:
+            lines.append(draw(motion_line()))
+        elif choice == 7:
+            lines.append("PTP {A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0}")
+        else:
+            lines.append(draw(st.sampled_from(["$VEL.CP = 0.1", ";FOLD x", "", "WAIT SEC 0.5", "LIN {X 1e3, Y 2, Z 3}"])))
+    return "\n".join(lines)
+
+
+@given(cam_program())
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_bulk_scanner_equals_line_scanner(text: str) -> None:
+    from postproc.krl import fastpath, fastscan
+
+    line = fastpath._scan_motions(text)
+    bulk = fastscan.scan(text, fastpath._scan_motions)
+    if bulk is None:  # not ASCII
+        return
+    assert bulk.line_starts == line.line_starts
+    assert bulk.line_ends == line.line_ends
+    for key, a in line.columns.items():
+        b = bulk.columns[key]
+        assert a.dtype == b.dtype, key
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), (key, text)
+
+
+def test_bulk_scanner_on_the_corpus_and_the_benchmark_program() -> None:
+    from pathlib import Path
+
+    from postproc.krl import fastpath, fastscan
+    from tests.conftest import CORPUS
+
+    texts = [p.read_bytes().decode("utf-8", errors="surrogateescape") for p in sorted((CORPUS / "krl").glob("*"))] if (CORPUS / "krl").is_dir() else []
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from parse_krl import generate
+
+    texts.append(generate(5000))
+    for text in texts:
+        line = fastpath._scan_motions(text)
+        bulk = fastscan.scan(text, fastpath._scan_motions)
+        if bulk is None:
+            continue
+        assert bulk.line_starts == line.line_starts
+        for key, a in line.columns.items():
+            assert np.array_equal(a, bulk.columns[key], equal_nan=a.dtype.kind == "f"), key

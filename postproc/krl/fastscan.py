@@ -1,0 +1,276 @@
+"""The fast path's bulk scanner: CAM motion lines found and read with numpy, not per line.
+
+A CAM program is hundreds of thousands of lines that differ only in their numbers. The
+text is read as bytes; every number token (``[+-]?[0-9.]+``, not part of a name) is
+replaced by ``#`` to give each line a *skeleton*; lines are grouped by skeleton (a
+128-bit hash and the length); one line per group is classified by the regular fast
+path (``fastpath._scan_motions`` on that line alone), which fixes for the whole group
+the motion kind, approximation, field layout and the role of each token. The numbers
+of all lines are then parsed at once: an exact integer mantissa divided by a power of
+ten, which is the correctly rounded value ``float()`` gives (mantissas up to 15 digits).
+
+Lines it is not sure of (exponents, long mantissas, S/T that are not plain integers)
+go back to the line-by-line fast path; a test proves both give the same table.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from postproc.krl.ir import MASK_S, MASK_T, N_SLOTS, ST_MAX
+
+MIN_LINES = 2000  # below this the line-by-line path is as fast
+MAX_DIGITS = 15
+SKELETON_WIDTH = 128  # longer skeletons go to the line-by-line path
+
+
+def scan(text: str, line_scanner):
+    """``FastLines`` of the motion lines of ``text``, or None when the text is not ASCII.
+
+    ``line_scanner`` is ``fastpath._scan_motions`` (the line-by-line path), used for the
+    representatives of each skeleton and for the lines this scanner declines."""
+    from postproc.krl.fastpath import FastLines
+
+    if not text.isascii():
+        return None
+    b = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+    n = b.size
+    if n == 0:
+        return None
+    nl = np.flatnonzero(b == 10)
+    line_start = np.concatenate(([0], nl + 1)).astype(np.int64)
+    line_end = np.concatenate((nl, [n])).astype(np.int64)
+    n_lines = line_start.size
+
+    isdig = (b >= 48) & (b <= 57)
+    isdot = b == 46
+    numch = isdig | isdot
+    low = b | 32
+    isalpha = (low >= 97) & (low <= 122)
+    isident = isalpha | isdig | (b == 95) | (b == 36)
+    prev_numch = np.concatenate(([False], numch[:-1]))
+    prev_ident = np.concatenate(([False], isident[:-1]))
+    next_numch = np.concatenate((numch[1:], [False]))
+    # runs of [0-9.]: one start and one end each, in order; a run that starts inside a
+    # name ("E1", "B010") is not a number token
+    run_starts = np.flatnonzero(numch & ~prev_numch)
+    run_ends = np.flatnonzero(numch & ~next_numch) + 1
+    is_token = ~prev_ident[run_starts]
+    starts = run_starts[is_token]
+    ends = run_ends[is_token].astype(np.int64)
+    # optional sign directly before the run, itself not after a name or number char
+    sign_pos = starts - 1
+    has_sign = np.zeros(starts.size, dtype=bool)
+    ok_pos = sign_pos >= 0
+    sp = sign_pos[ok_pos]
+    is_sign = (b[sp] == 45) | (b[sp] == 43)
+    before_sign_ok = np.ones(sp.size, dtype=bool)
+    sp2 = sp - 1
+    inside = sp2 >= 0
+    before_sign_ok[inside] = ~(isident[sp2[inside]] | isdot[sp2[inside]])
+    has_sign[np.flatnonzero(ok_pos)] = is_sign & before_sign_ok
+    tok_start = np.where(has_sign, starts - 1, starts)
+
+    # token content: digits and at most one dot; an exponent or a long mantissa declines the line
+    dot_pos = np.flatnonzero(isdot)
+    dot0 = np.searchsorted(dot_pos, starts)
+    n_dot = np.searchsorted(dot_pos, ends) - dot0
+    n_dig = (ends - starts) - n_dot
+    nxt = b[np.minimum(ends, n - 1)]
+    exponent = ((nxt | 32) == 101) & (ends < n)
+    tok_line = np.searchsorted(line_start, tok_start, side="right") - 1
+    odd = (n_dig == 0) | (n_dot > 1) | (n_dig > MAX_DIGITS) | exponent
+    declined_line = np.zeros(n_lines, dtype=bool)
+    declined_line[tok_line[odd]] = True
+
+    # skeleton bytes: every token becomes '#'
+    marks = np.zeros(n + 1, dtype=np.int8)
+    marks[tok_start] = 1
+    marks[ends] -= 1
+    in_tok = np.cumsum(marks[:-1], dtype=np.int8) > 0
+    keep = ~in_tok
+    keep[tok_start] = True
+    skel = b.copy()
+    skel[tok_start] = 35
+    skel = skel[keep]
+    # line boundaries in the skeleton (newlines are never in tokens)
+    snl = np.flatnonzero(skel == 10)
+    s_start = np.concatenate(([0], snl + 1))
+    s_end = np.concatenate((snl, [skel.size]))
+    s_len = s_end - s_start
+    has_brace = np.zeros(n_lines, dtype=bool)
+    has_brace[np.searchsorted(line_start, np.flatnonzero(b == 123), side="right") - 1] = True
+    cand = np.flatnonzero(has_brace & ~declined_line & (s_len <= SKELETON_WIDTH))
+    if cand.size == 0:
+        return line_scanner(text) if declined_line.any() else FastLines([], [], [], _empty_columns())
+    # group the candidate lines by skeleton: fixed-width rows compared as bytes
+    width = int(s_len[cand].max()) + 1
+    padded = np.concatenate((skel, np.zeros(width, dtype=np.uint8)))
+    windows = np.lib.stride_tricks.as_strided(padded, shape=(skel.size, width), strides=(1, 1), writeable=False)
+    rows = windows[s_start[cand]]  # one contiguous copy per line
+    rows[np.arange(width)[None, :] >= s_len[cand][:, None]] = 0
+    keys = rows.view(np.dtype((np.void, width))).ravel()
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+
+    tok_count = np.bincount(tok_line, minlength=n_lines)
+    tok_first = np.cumsum(tok_count) - tok_count
+
+    values = _token_values(b, tok_start, ends, in_tok, odd)
+    plain_int = (n_dot == 0) & ~has_sign
+
+    rows_lines: list[np.ndarray] = []
+    rows_cols: list[dict] = []
+    for g, rep_idx in enumerate(first.tolist()):
+        line = int(cand[rep_idx])
+        rep = line_scanner(text[line_start[line] : line_end[line]])
+        if len(rep.line_starts) != 1:
+            continue
+        members = cand[inverse == g]
+        k_tokens = int(tok_count[line])
+        rep_tok = tok_start[tok_first[line] : tok_first[line] + k_tokens] - line_start[line]
+        roles = _roles(text[line_start[line] : line_end[line]], rep, rep_tok)
+        if roles is None:
+            continue
+        slot_of_tok, s_tok, t_tok, last_body_tok = roles
+        base = tok_first[members]
+        ok = tok_count[members] == k_tokens
+        st_fmt = int(rep.columns["st_format"][0])
+        status = np.full(members.size, int(rep.columns["status"][0]), dtype=np.int64)
+        turn = np.full(members.size, int(rep.columns["turn"][0]), dtype=np.int64)
+        for tok_k, target in ((s_tok, status), (t_tok, turn)):
+            if tok_k is None:
+                continue
+            t_idx = base + tok_k
+            ok &= plain_int[t_idx]
+            vals = np.where(ok, values[t_idx], 0.0)
+            ok &= vals <= ST_MAX
+            target[:] = vals.astype(np.int64)
+        members, base = members[ok], base[ok]
+        status, turn = status[ok], turn[ok]
+        if members.size == 0:
+            continue
+        m = members.size
+        vt = np.full((m, N_SLOTS), np.nan)
+        for tok_k, slot in slot_of_tok.items():
+            vt[:, slot] = values[base + tok_k]
+        rep_start = int(rep.columns["start"][0]) - 0  # offsets of the representative within its line
+        rep_end = int(rep.columns["end"][0])
+        lead = rep_start
+        if last_body_tok is not None:
+            tail = rep_end - int(rep_tok[last_body_tok] + (ends[tok_first[line] + last_body_tok] - tok_start[tok_first[line] + last_body_tok]))
+            end = ends[base + last_body_tok] + tail
+        else:
+            end = line_start[members] + rep_end
+        rows_lines.append(members)
+        rows_cols.append(
+            {
+                "start": line_start[members] + lead,
+                "end": end,
+                "kind": np.full(m, rep.columns["kind"][0], dtype=np.int8),
+                "approx": np.full(m, rep.columns["approx"][0], dtype=np.int8),
+                "mask": np.full(m, rep.columns["mask"][0], dtype=np.uint16),
+                "values": vt,
+                "status": status.astype(np.int16) if rep.columns["mask"][0] & MASK_S else np.full(m, -1, np.int16),
+                "turn": turn.astype(np.int16) if rep.columns["mask"][0] & MASK_T else np.full(m, -1, np.int16),
+                "st_format": np.full(m, st_fmt, dtype=np.int8),
+            }
+        )
+    # the declined lines that may be motions: the line-by-line path, offsets mapped back
+    back = np.flatnonzero(declined_line & has_brace)
+    if back.size:
+        sub_text = "\n".join(text[line_start[i] : line_end[i]] for i in back.tolist())
+        sub = line_scanner(sub_text)
+        if sub.line_starts:
+            sub_starts = np.asarray(sub.line_starts, dtype=np.int64)
+            sub_ls = np.concatenate(([0], np.cumsum(line_end[back] - line_start[back] + 1)[:-1]))
+            which = np.searchsorted(sub_ls, sub_starts, side="right") - 1
+            shift = line_start[back[which]] - sub_ls[which]
+            cols = dict(sub.columns)
+            cols["start"] = cols["start"] + shift
+            cols["end"] = cols["end"] + shift
+            rows_lines.append(back[which])
+            rows_cols.append(cols)
+    if not rows_lines:
+        return FastLines([], [], [], _empty_columns())
+    all_lines = np.concatenate(rows_lines)
+    order = np.argsort(all_lines, kind="stable")
+    lines_sorted = all_lines[order]
+    columns = {k: np.concatenate([c[k] for c in rows_cols])[order] for k in rows_cols[0]}
+    starts_out = line_start[lines_sorted]
+    ends_out = line_end[lines_sorted]
+    count = lines_sorted.size
+    return FastLines(starts_out.tolist(), ends_out.tolist(), list(range(count)), columns)
+
+
+def _token_values(b: np.ndarray, tok_start: np.ndarray, ends: np.ndarray, in_tok: np.ndarray, odd: np.ndarray) -> np.ndarray:
+    """Value of every token, parsed by the C library's correctly rounded strtod (as float() is):
+    everything but the tokens is blanked and the whole buffer read at once. Odd tokens
+    (declined lines) read as 0 and come back NaN."""
+    import warnings
+
+    if tok_start.size == 0:
+        return np.zeros(0)
+    buf = np.where(in_tok, b, 32).astype(np.uint8)
+    if odd.any():
+        o_start, o_end = tok_start[odd], ends[odd]
+        marks = np.zeros(b.size + 1, dtype=np.int8)
+        marks[o_start] = 1
+        marks[o_end] -= 1
+        buf[np.cumsum(marks[:-1], dtype=np.int8) > 0] = 32
+        buf[o_start] = 48  # '0'
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        vals = np.fromstring(buf.tobytes(), dtype=np.float64, sep=" ")
+    if vals.size != tok_start.size:  # pragma: no cover - a token strtod could not read
+        raise ValueError("number tokens and parsed values disagree")
+    vals[odd] = np.nan
+    return vals
+
+
+def _roles(line: str, rep, rep_tok: np.ndarray):
+    """Map the representative's tokens to table slots: ({token: slot}, S token, T token, last body token)."""
+    from postproc.krl.fastpath import LINE_RE, SLOT_OF, _FIELD_RE
+
+    m = LINE_RE.match(line)
+    if m is None:
+        return None
+    body_start = m.start("body")
+    slot_of_tok: dict[int, int] = {}
+    s_tok = t_tok = None
+    last = None
+    axis = bool(rep.columns["mask"][0] & (1 << 14))
+    pos = 0
+    body = m.group("body")
+    for piece in body.split(","):
+        fm = _FIELD_RE.fullmatch(piece)
+        if fm is None:
+            return None
+        value_at = body_start + pos + fm.start(2)
+        pos += len(piece) + 1
+        name = fm.group(1).upper()
+        hits = np.flatnonzero(rep_tok == value_at)
+        if name in ("S", "T") and fm.group(2).startswith("'"):
+            continue  # a binary literal: constant over the group
+        if hits.size != 1:
+            return None
+        k = int(hits[0])
+        last = k if last is None or k > last else last
+        if name == "S":
+            s_tok = k
+        elif name == "T":
+            t_tok = k
+        else:
+            slot, is_axis = SLOT_OF[name]
+            if is_axis is not None and is_axis != axis:
+                return None
+            slot_of_tok[k] = slot
+    return slot_of_tok, s_tok, t_tok, last
+
+
+def _empty_columns() -> dict:
+    return {
+        "start": np.zeros(0, np.int64), "end": np.zeros(0, np.int64), "kind": np.zeros(0, np.int8),
+        "approx": np.zeros(0, np.int8), "mask": np.zeros(0, np.uint16), "values": np.zeros((0, N_SLOTS)),
+        "status": np.zeros(0, np.int16), "turn": np.zeros(0, np.int16), "st_format": np.zeros(0, np.int8),
+    }
