@@ -209,6 +209,8 @@ def compensate(calibration: Calibration, robot: Robot, flange2robot: ArrayLike, 
     codes |= np.where(~(corr <= max_correction_mm), TOO_LARGE, 0).astype(np.uint8)
     codes |= np.where(robot.within_limits(q_cmd), 0, LIMITS).astype(np.uint8)
     codes[bad_q] = NO_JOINTS
+    corr[bad_q] = np.nan
+    resid[bad_q] = np.nan
     ok = codes == 0
     keep = ~ok
     if keep.any():

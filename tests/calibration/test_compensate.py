@@ -1,0 +1,132 @@
+"""The compensate stage with the geometric model: ISO 9283 accuracy against the noiseless robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from postproc.calibration import Calibration, compensate, cube_points, pose_accuracy
+from postproc.calibration import simulate as sim
+from postproc.calibration.compensate import LIMITS, NO_JOINTS
+from postproc.calibration.fastchain import chain_for
+from postproc.errors import InputError
+from postproc.kinematics import load_robot
+from postproc.kinematics.frames import (
+    rotation_angle_between,
+    rotation_from_abc,
+    transform,
+)
+
+from .conftest import CUBE, tool_transform
+
+DOWN = (0.0, 90.0, 0.0)  # KUKA A, B, C: flange x (the tool axis) pointing down
+
+
+def _calibration(comet) -> Calibration:
+    g = comet.ident.result
+    return Calibration(comet.robot.id, "geometric", g.robot2world, geometric=g)
+
+
+def _targets(robot, tool, points, abc=DOWN):
+    """Nominal flange poses and the configurator's joints for TCP points at one orientation."""
+    R = rotation_from_abc(np.deg2rad(np.asarray(abc, dtype=np.float64)))
+    T = transform(np.broadcast_to(R, (len(points), 3, 3)), points)
+    q = sim.errormap_joints(robot, points, abc, tool)
+    return T @ np.linalg.inv(tool), q
+
+
+def test_iso9283_accuracy_against_the_noiseless_robot(comet):
+    """AP ≤ 0.05 mm on the five cube points; mean and max over 30 validation poses."""
+    robot, truth, cal = comet.robot, comet.truth, _calibration(comet)
+    tool = tool_transform(cal.geometric.tool_point)  # the measured point is the TCP
+    P = cube_points(CUBE[0], 800.0)
+    F, q = _targets(robot, tool, P)
+    c = compensate(cal, robot, F, q, tool2flange=tool)
+    assert c.ok.all() and (c.correction_mm > 0.3).all() and (c.correction_mm < 5).all()
+    world = (cal.robot2world @ F @ tool)[:, :3, 3]
+    # ISO 9283: 30 cycles; the noiseless robot attains the same point every cycle
+    attained = np.broadcast_to(truth.world_positions(c.joints_cmd), (30, 5, 3))
+    ap = pose_accuracy(world, attained)
+    assert ap["AP"].max() <= 0.05, ap["AP"]
+    assert np.allclose(ap["RP"], 0.0)
+    before = pose_accuracy(world, truth.world_positions(q))["AP"]
+    assert before.min() > 1.0  # uncompensated, the table 1 errors are worth millimetres
+    # 30 validation poses of the measurement distribution
+    qv = sim.sample_joints(robot, 30, cube=CUBE, tool2flange=tool, seed=41)
+    Fv = robot.fk(qv)
+    cv = compensate(cal, robot, Fv, qv, tool2flange=tool)
+    e = np.linalg.norm(truth.world_positions(cv.joints_cmd) - (cal.robot2world @ Fv @ tool)[:, :3, 3], axis=1)
+    assert cv.ok.all()
+    assert e.mean() <= 0.03 and e.max() <= 0.05, (e.mean(), e.max())
+
+
+def test_identified_model_reaches_the_target_and_command_is_nominal_fk(comet):
+    robot, cal = comet.robot, _calibration(comet)
+    g = cal.geometric
+    tool = transform(rotation_from_abc(np.deg2rad([10, -20, 5])), [20.0, -10.0, 180.0])
+    q0 = sim.sample_joints(robot, 500, cube=CUBE, tool2flange=tool, seed=5)
+    F = robot.fk(q0)
+    c = compensate(cal, robot, F, q0, tool2flange=tool)
+    assert c.ok.all() and c.residual_mm.max() < 1e-4
+    reached = g.poses(c.joints_cmd, tool)
+    target = F @ tool
+    assert np.abs(reached[:, :3, 3] - target[:, :3, 3]).max() < 1e-4
+    assert rotation_angle_between(reached[:, :3, :3], target[:, :3, :3]).max() < 2e-6
+    assert np.abs(c.flange2robot_cmd - robot.fk(c.joints_cmd)).max() < 1e-9  # nominal IK lands on q*
+    tcp_cmd = (c.flange2robot_cmd @ tool)[:, :3, 3]
+    assert np.allclose(c.correction_mm, np.linalg.norm(tcp_cmd - target[:, :3, 3], axis=1))
+    # per-point tools give the same as one shared tool
+    c2 = compensate(cal, robot, F, q0, tool2flange=np.broadcast_to(tool, (len(q0), 4, 4)))
+    assert np.array_equal(c2.joints_cmd, c.joints_cmd)
+
+
+def test_fast_chain_matches_the_model(comet):
+    g = comet.ident.result
+    tool = tool_transform()
+    q = sim.sample_joints(comet.robot, 300, cube=CUBE, seed=9)
+    fc = chain_for(g.model, g.values, tool)
+    assert np.abs(fc.fk(q) - g.poses(q, tool)).max() < 1e-9
+
+
+def test_refused_points_keep_the_nominal_command(comet):
+    robot, cal = comet.robot, _calibration(comet)
+    tool = tool_transform()
+    q0 = sim.sample_joints(robot, 6, cube=CUBE, tool2flange=tool, seed=6)
+    q0[2] = np.nan
+    F = robot.fk(np.nan_to_num(q0))
+    c = compensate(cal, robot, F, q0, tool2flange=tool, max_correction_mm=1.0)
+    assert not c.ok[2] and c.codes[2] == NO_JOINTS and c.reasons[2] == "no nominal joints"
+    big = c.correction_mm > 1.0
+    assert big.any()
+    for i in np.flatnonzero(big):
+        assert not c.ok[i] and "correction above the bound" in c.reasons[i]
+        assert np.array_equal(c.flange2robot_cmd[i], F[i]) and np.array_equal(c.joints_cmd[i], q0[i])
+    assert all(c.reasons[i] == "" for i in np.flatnonzero(c.ok))
+
+
+def test_joint_limits_are_checked_after_compensation(comet):
+    robot, cal = comet.robot, _calibration(comet)
+    g = cal.geometric
+    tool = tool_transform()
+    q0 = sim.sample_joints(robot, 40, cube=CUBE, tool2flange=tool, seed=11)
+    q0[::2, 4] = robot.limits_rad[4, 1]  # A5 exactly on its limits: the A5 zero offset pushes
+    q0[1::2, 4] = robot.limits_rad[4, 0]  # one side over
+    F = robot.fk(q0)
+    q_star, conv, _, _ = chain_for(g.model, g.values, tool).solve(F @ tool, q0)
+    over = ~robot.within_limits(q_star)
+    assert conv.all() and over.any() and not over.all()
+    c = compensate(cal, robot, F, q0, tool2flange=tool)
+    assert np.array_equal((c.codes & LIMITS) > 0, over)
+    assert np.array_equal(c.ok, ~over)
+
+
+def test_wrong_robot_and_bad_shapes(comet):
+    cal = _calibration(comet)
+    other = load_robot("kuka_kr210_2")
+    with pytest.raises(InputError, match="cannot be used with robot"):
+        compensate(cal, other, np.eye(4)[None], np.zeros((1, 6)), tool2flange=np.eye(4))
+    with pytest.raises(InputError, match="joints must be"):
+        compensate(cal, comet.robot, np.broadcast_to(np.eye(4), (2, 4, 4)), np.zeros((3, 6)), tool2flange=np.eye(4))
+    with pytest.raises(InputError, match="tool2flange"):
+        compensate(cal, comet.robot, np.broadcast_to(np.eye(4), (2, 4, 4)), np.zeros((2, 6)),
+                   tool2flange=np.zeros((3, 4, 4)))
