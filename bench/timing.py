@@ -98,7 +98,7 @@ def main() -> None:
     print("peak jerk (deg/s^3)      : " + ", ".join(f"{x:.0f}" for x in np.rad2deg(res.peak_jerk)))
     if not args.no_reference:
         t0 = time.perf_counter()
-        ref = time_parameterize(robot, q, grid_per_knot=4, min_intervals=400, **kw)
+        ref = time_parameterize(robot, q, grid_factor=4, **kw)
         dt = time.perf_counter() - t0
         diff = (res.cycle_time_s - ref.cycle_time_s) / ref.cycle_time_s
         print(f"toppra on a 4x finer grid: {ref.cycle_time_s:10.3f} s ({ref.stats.gridpoints} gridpoints, {dt:.2f} s): "

@@ -106,6 +106,7 @@ def time_parameterize(
     tcp_margin: float = 0.002,
     grid_per_knot: int = 1,
     min_intervals: int = 100,
+    grid_factor: int = 1,
     verify_rate_hz: float = verifymod.RATE_HZ,
     verify_tolerance: float = verifymod.TOLERANCE,
     max_replans: int = 3,
@@ -125,6 +126,10 @@ def time_parameterize(
       IK where the joint chord would leave it. Default: every continuous motion, as lines.
     - ``vel_scale``, ``acc_scale``: override of the joint velocity / acceleration (and jerk) limits.
     - ``tolerance_mm``, ``tolerance_deg``: how far the decimated spline may pass from a point.
+    - ``grid_per_knot``, ``min_intervals``: the initial toppra grid (the knots, each knot
+      interval split in ``grid_per_knot``, no interval longer than 1/``min_intervals``), refined
+      where the discretization costs time; ``grid_factor`` > 1 splits the final grid once more
+      (the accuracy reference of the benchmark and tests).
 
     Returns a :class:`~postproc.timing.result.TimingResult` (status never None); raises
     :class:`~postproc.errors.InputError` for arrays of the wrong shape or non-positive
@@ -232,7 +237,7 @@ def time_parameterize(
             segments.append(PTPSegment(0.0, zero, Q[a].copy(), Q[a].copy(), b, run.tool_id))
             continue
         t0 = _time.perf_counter()
-        msg = _solve_run(robot, run, vplan, aplan)
+        msg = _solve_run(robot, run, vplan, aplan, factor=grid_factor)
         clock["toppra"] += _time.perf_counter() - t0
         if msg:
             return failed(f"lines {int(L[a + 1])}-{int(L[b])}: {msg}")
@@ -246,7 +251,7 @@ def time_parameterize(
     replans = 0
     traj = Trajectory(robot, relay(segments), tools, L, Q[0])
     t0 = _time.perf_counter()
-    found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance)
+    found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
     clock["verify"] += _time.perf_counter() - t0
     for _ in range(max_replans):
         if found.hot_times.size == 0:
@@ -261,7 +266,7 @@ def time_parameterize(
             iv = seg.interval(found.hot_times[sid == k] - seg.t0)
             run.grid = refine_grid(run.grid, iv)
             t1 = _time.perf_counter()
-            msg = _solve_run(robot, run, vplan, aplan)
+            msg = _solve_run(robot, run, vplan, aplan, rounds=0)
             clock["toppra"] += _time.perf_counter() - t1
             if msg:
                 return failed(f"lines {int(L[run.first + 1])}-{int(L[run.last])}: {msg}")
@@ -272,7 +277,7 @@ def time_parameterize(
             break
         traj = Trajectory(robot, relay(segments), tools, L, Q[0])
         t1 = _time.perf_counter()
-        found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance)
+        found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
         clock["verify"] += _time.perf_counter() - t1
     ver = found.verification
 
@@ -390,11 +395,73 @@ def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_
                 knots_count=int(knots.size), dense_count=int(u.size), fallback_lines=fallback_lines)
 
 
-def _solve_run(robot, run: _Run, vplan, aplan) -> str:
-    """Bounds and toppra on the run's grid; '' when it worked, else the message."""
-    run.bounds = toppra_adapter.bounds(robot, run.spline, run.grid, run.tool_t, vplan, aplan, run.cap_at)
-    run.profile = toppra_adapter.solve(run.spline, run.bounds, aplan)
-    return "" if run.profile.ok else run.profile.message
+def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 4, factor: int = 1) -> str:
+    """Bounds and toppra on the run's grid, refined where the discretization costs time; ''
+    when it worked, else the message.
+
+    After each solve, intervals are split where the profile changes speed by more than 20 %
+    within one interval lasting over a millisecond (starts, stops, slow-downs: a constant-s̈
+    interval is a poor ramp), and where the profile runs on the first-order bound while that
+    bound varies by more than 1 % inside the interval (the envelope is conservative there).
+    ``factor`` > 1: then split every interval of the settled grid into ``factor`` and solve
+    once more (the accuracy reference: toppra on a ``factor``× finer grid)."""
+    if rounds:
+        run.grid = _rest_refined(robot, run, vplan, aplan)
+    for r in range(rounds + 1):
+        run.bounds = toppra_adapter.bounds(robot, run.spline, run.grid, run.tool_t, vplan, aplan, run.cap_at)
+        run.profile = toppra_adapter.solve(run.spline, run.bounds, aplan)
+        if not run.profile.ok:
+            return run.profile.message
+        if r == rounds:
+            break
+        pr, bnd = run.profile, run.bounds
+        sd = pr.sd
+        dt = np.diff(pr.t)
+        # time an interval spends beyond crossing it at its higher end speed: what a finer
+        # grid could at most win back there
+        loss = dt - np.diff(pr.s) / np.maximum(np.maximum(sd[1:], sd[:-1]), 1e-300)
+        ramp = (np.abs(np.diff(sd)) > 0.2 * np.maximum(sd[1:], sd[:-1])) & (loss > max(1e-3, 2e-4 * pr.duration))
+        x = sd * sd
+        xf = bnd.x_first
+        on_bound = (x[:-1] >= 0.98 * xf[:-1]) | (x[1:] >= 0.98 * xf[1:])
+        coarse = on_bound & (bnd.spread > 1.01)
+        if not (ramp.any() or coarse.any()):
+            break
+        split = np.flatnonzero(ramp | coarse)
+        f = np.arange(1, 4) / 4.0
+        g = run.grid
+        extra = (g[split][:, None] + f[None, :] * (g[split + 1] - g[split])[:, None]).ravel()
+        run.grid = np.unique(np.r_[g, extra])
+    if factor > 1:
+        g = run.grid
+        f = np.arange(1, factor) / factor
+        run.grid = np.unique(np.r_[g, (g[:-1, None] + f[None, :] * np.diff(g)[:, None]).ravel()])
+        run.bounds = toppra_adapter.bounds(robot, run.spline, run.grid, run.tool_t, vplan, aplan, run.cap_at)
+        run.profile = toppra_adapter.solve(run.spline, run.bounds, aplan)
+        if not run.profile.ok:
+            return run.profile.message
+    return ""
+
+
+def _rest_refined(robot, run: _Run, vplan, aplan) -> np.ndarray:
+    """The grid with gridpoints at geometrically shrinking distances from both ends, down to an
+    eighth of the distance the run needs to reach its speed from rest (a constant-s̈ interval
+    longer than that ramp would make the start and the stop slow)."""
+    g = run.grid
+    ends = np.array([g[0], g[-1]])
+    b = toppra_adapter.bounds(robot, run.spline, ends, run.tool_t, vplan, aplan, run.cap_at, interior=0)
+    x = np.minimum(b.x_first, b.x_acc)
+    with np.errstate(divide="ignore"):
+        sdd = np.min(np.where(np.abs(b.q1) > 0, aplan / np.where(np.abs(b.q1) > 0, np.abs(b.q1), 1.0), np.inf), axis=1)
+    ramp = np.where(np.isfinite(sdd) & (sdd > 0), x / (2.0 * sdd), 0.0)
+    extra = []
+    for side, first_len, d in ((0, g[1] - g[0], ramp[0]), (1, g[-1] - g[-2], ramp[1])):
+        if not (d > 0 and np.isfinite(d)):
+            continue
+        m = int(np.clip(np.ceil(np.log2(first_len / (d / 8.0))), 0, 40))
+        off = first_len * 0.5 ** np.arange(1, m + 1)
+        extra.append(g[0] + off if side == 0 else g[-1] - off)
+    return np.unique(np.r_[g, *extra]) if extra else g
 
 
 def _segment(run: _Run) -> CPSegment:

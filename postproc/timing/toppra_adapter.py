@@ -34,7 +34,9 @@ _BIG = 1e30
 class Bounds:
     """Constraint data at gridpoints ``s`` (K,): ``q1``, ``q2`` (K, n) path derivatives,
     ``p1`` (K,) ‖dp/ds‖ mm, bounds on x = ṡ²: ``x_vel`` (joint velocity), ``x_tcp`` (programmed
-    TCP speed), ``x_acc`` (joint acceleration with s̈ chosen freely: the largest steady x)."""
+    TCP speed), ``x_acc`` (joint acceleration with s̈ chosen freely: the largest steady x);
+    ``spread`` (K−1,) max / min of the first-order bound over each interval's samples (≥ 1):
+    how much the envelope costs there."""
 
     s: np.ndarray
     q1: np.ndarray
@@ -43,6 +45,7 @@ class Bounds:
     x_vel: np.ndarray
     x_tcp: np.ndarray
     x_acc: np.ndarray
+    spread: np.ndarray
 
     @property
     def x_first(self) -> np.ndarray:
@@ -108,7 +111,16 @@ def bounds(robot, spline: JointSpline, s: np.ndarray, tool_t: np.ndarray, vmax, 
     q1 = q1_all[:K]
     q2 = spline(s, 2)
     xa = acceleration_mvc(q1, q2, amax)
-    return Bounds(s, q1, q2, p1_all[:K], envelope(xv_all), envelope(xt_all), xa)
+    xf = np.minimum(xv_all, xt_all)
+    if interior and K > 1:
+        inner = xf[K:].reshape(K - 1, interior)
+        lo = np.minimum(np.minimum(xf[: K - 1], xf[1:K]), inner.min(axis=1))
+        hi = np.maximum(np.maximum(xf[: K - 1], xf[1:K]), inner.max(axis=1))
+    else:
+        lo = np.minimum(xf[: K - 1], xf[1:K])
+        hi = np.maximum(xf[: K - 1], xf[1:K])
+    spread = np.sqrt(np.maximum(hi, 1e-300) / np.maximum(lo, 1e-300))
+    return Bounds(s, q1, q2, p1_all[:K], envelope(xv_all), envelope(xt_all), xa, spread)
 
 
 @dataclass(frozen=True, eq=False)

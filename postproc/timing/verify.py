@@ -30,13 +30,14 @@ class Findings:
 
 def verify(
     trajectory, vmax: np.ndarray, amax: np.ndarray, vel_cp: np.ndarray, *, rate_hz: float = RATE_HZ,
-    tolerance: float = TOLERANCE, chunk: int = CHUNK, refine_at: float | None = None,
+    tolerance: float = TOLERANCE, chunk: int = CHUNK, refine_at: float | None = None, refine_tcp_at: float | None = None,
 ) -> Findings:
     """Check ``trajectory`` (a :class:`~postproc.timing.trajectory.Trajectory`) sampled at ``rate_hz``.
 
     ``vmax``, ``amax`` (n,) the limits (rad/s, rad/s²); ``vel_cp`` (N,) m/s per point (the
     cap of the motion into it; used on CP samples only). ``refine_at``: also collect the
-    times of samples whose ratio exceeds 1 + refine_at (for re-planning)."""
+    times of samples whose joint ratios exceed 1 + refine_at, or whose TCP speed ratio
+    exceeds 1 + ``refine_tcp_at`` (default: refine_at), for re-planning."""
     n = len(vmax)
     inv_v = 1.0 / np.asarray(vmax, dtype=np.float64)
     inv_a = 1.0 / np.asarray(amax, dtype=np.float64)
@@ -76,7 +77,8 @@ def verify(
             jerk = np.maximum(jerk, (np.abs(np.diff(qdd, axis=0)) / dt).max(axis=0))
         prev_qdd = c.qdd[-1]
         if refine_at is not None and hot_n < 200_000:
-            over = (rv.max(axis=1) > 1 + refine_at) | (ra.max(axis=1) > 1 + refine_at) | (rt > 1 + refine_at)
+            rtcp = refine_at if refine_tcp_at is None else refine_tcp_at
+            over = (rv.max(axis=1) > 1 + refine_at) | (ra.max(axis=1) > 1 + refine_at) | (rt > 1 + rtcp)
             if over.any():
                 hot.append(c.t[over][: 200_000 - hot_n])
                 hot_n += int(hot[-1].size)

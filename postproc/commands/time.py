@@ -1,0 +1,155 @@
+"""``postproc time PROGRAM --robot ID``: cycle time, speeds that cannot be held, joint trajectory.
+
+Runs the pipeline up to the configuration (``postproc.pipeline.prepare``), then the timing
+stage (``postproc.timing``). Exit codes: 0 when the trajectory is verified (status ok or
+limited: the limited lines are listed), 1 when the configuration has errors or the timing
+failed, 2 for malformed input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from postproc.errors import EXIT_FINDINGS, EXIT_OK, InputError
+from postproc.kinematics import pose_from_xyzabc
+from postproc.krl.ir import MOTION_KINDS
+from postproc.timing import TimingStatus, time_parameterize
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("time", help="time parameterization: cycle time, achievable speeds, joint trajectory CSV")
+    p.add_argument("program", metavar="PROGRAM", help="KRL program (.src; its .dat beside it is read too)")
+    p.add_argument("--robot", required=True, metavar="ID", help="robot id (see 'postproc robots') or a robot .toml file")
+    p.add_argument("--tool", metavar="X,Y,Z,A,B,C", help="TCP in the flange frame (mm, deg), when the program sets none")
+    p.add_argument("--base", metavar="X,Y,Z,A,B,C", help="BASE in the robot base frame (mm, deg), when the program sets none")
+    p.add_argument("--config", metavar="CONFIG.DAT", help="$config.dat with TOOL_DATA[n] / BASE_DATA[n]")
+    p.add_argument("--trajectory", metavar="TRAJ.csv", help="write the joint trajectory (t, a1..a6, *_vel, *_acc, x, y, z, tcp_speed, line)")
+    p.add_argument("--rate", type=float, default=250.0, metavar="HZ", help="trajectory sample rate (default 250 Hz, KUKA's 4 ms)")
+    p.add_argument("--vel-scale", type=float, default=1.0, metavar="F", help="scale of the joint velocity limits (default 1)")
+    p.add_argument("--acc-scale", type=float, default=1.0, metavar="F", help="scale of the joint acceleration and jerk limits (default 1)")
+    p.add_argument("--tolerance", type=float, default=0.05, metavar="MM", help="path tolerance of the decimation (default 0.05 mm)")
+    p.add_argument("--force", action="store_true", help="write over an existing trajectory file")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=run)
+
+
+def timing_inputs(robot, toolpath, configuration) -> dict:
+    """Keyword arguments of :func:`postproc.timing.time_parameterize` from the pipeline's data."""
+    n = len(toolpath)
+    tools = np.array([pose_from_xyzabc(f.as_array())[:3, 3] for f in toolpath.tools]).reshape(-1, 3)
+    tool_t = tools[toolpath.tool_id] if n else np.zeros((0, 3))
+    F = toolpath.flange2robot
+    tcp = F[:, :3, 3] + np.einsum("nij,nj->ni", F[:, :3, :3], tool_t)
+    kinds = np.asarray(MOTION_KINDS, dtype=object)[toolpath.kind.astype(np.int64)] if n else np.zeros(0, object)
+    cartesian = toolpath.continuous & (kinds != "SPL")
+    aux = np.full((n, 3), np.nan)
+    has_aux = np.isfinite(toolpath.aux).all(axis=1) & toolpath.continuous
+    if has_aux.any():
+        bases = np.array([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
+        B = bases[toolpath.base_id[has_aux]]
+        A = pose_from_xyzabc(toolpath.aux[has_aux])
+        aux[has_aux] = (B @ A)[:, :3, 3]
+    return {
+        "tcp_positions": tcp,
+        "vel_cp": toolpath.vel_cp,
+        "continuous": toolpath.continuous,
+        "lines": toolpath.line,
+        "tool_offsets": tool_t,
+        "cartesian": cartesian,
+        "aux_positions": aux,
+    }
+
+
+def write_trajectory(result, path: Path, rate: float, force: bool) -> int:
+    """Stream the CSV to a temporary file beside ``path`` and rename it into place; returns rows."""
+    if path.exists() and not force:
+        raise InputError(f"{path} exists: use --force to write over it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="ascii", newline="\n") as fh:
+            result.write_csv(fh, rate_hz=rate)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+        tmp = None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+    return result.trajectory.sample_count(rate)
+
+
+def run(args: argparse.Namespace) -> int:
+    from postproc.pipeline import prepare
+
+    for name in ("rate", "vel_scale", "acc_scale", "tolerance"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"--{name.replace('_', '-')} must be a positive number, got {v!r}")
+    robot, toolpath, configuration = prepare(args.program, args.robot, tool=args.tool, base=args.base, config=args.config)
+    errors = [p for p in configuration.problems if p.error]
+    if errors:
+        if args.json:
+            print(json.dumps({"program": args.program, "robot": robot.id, "status": "refused",
+                              "problems": [{"line": p.line, "message": p.message} for p in errors]}, indent=2))
+        else:
+            for p in errors:
+                print(f"{args.program}:{p.line}: error: {p.message}", file=sys.stderr)
+            print(f"{args.program}: not timed: the configuration has {len(errors)} errors", file=sys.stderr)
+        return EXIT_FINDINGS
+    kw = timing_inputs(robot, toolpath, configuration)
+    res = time_parameterize(robot, configuration.joints, vel_scale=args.vel_scale, acc_scale=args.acc_scale,
+                            tolerance_mm=args.tolerance, **kw)
+    rows = None
+    if args.trajectory and res.status is not TimingStatus.FAILED:
+        rows = write_trajectory(res, Path(args.trajectory), args.rate, args.force)
+    code = EXIT_FINDINGS if res.status is TimingStatus.FAILED else EXIT_OK
+    if args.json:
+        out = {"program": args.program, "robot": robot.id, "points": len(toolpath), **res.as_dict(toolpath.line)}
+        for item, i in zip(out.get("limited", []), np.flatnonzero(res.limited)):
+            item["programmed_vel_cp"] = float(toolpath.vel_cp[i])
+        if rows is not None:
+            out["trajectory"] = {"path": args.trajectory, "rate_hz": args.rate, "rows": rows}
+        print(json.dumps(out, indent=2))
+        return code
+    st = res.stats
+    print(f"{args.program}: {robot.name} ({robot.id}), {len(toolpath)} points, "
+          f"{st.ptp_segments} PTP moves, {st.cp_segments} CP runs ({st.knots} spline knots)")
+    if res.status is TimingStatus.FAILED:
+        print(f"timing failed: {res.message}", file=sys.stderr)
+        return code
+    print(f"cycle time {res.cycle_time_s:.3f} s ({_hms(res.cycle_time_s)}), status {res.status.value}")
+    v = res.verification
+    names = robot.joint_names
+    jv, ja = int(np.argmax(v.joint_vel_ratio)), int(np.argmax(v.joint_acc_ratio))
+    print(f"verified at {v.rate_hz:g} Hz ({v.n_samples:,} samples): TCP speed up to {v.tcp_speed_ratio * 100:.2f} % of $VEL.CP, "
+          f"joint velocity {v.joint_vel_ratio[jv] * 100:.1f} % ({names[jv]}), acceleration {v.joint_acc_ratio[ja] * 100:.1f} % ({names[ja]})")
+    print("peak jerk " + ", ".join(f"{n} {x:.0f}" for n, x in zip(names, np.rad2deg(res.peak_jerk))) + " deg/s^3")
+    idx = np.flatnonzero(res.limited)
+    if idx.size:
+        print(f"programmed speed not held on {idx.size} motions:")
+        for i in idx[:50]:
+            print(f"  line {int(toolpath.line[i])}: $VEL.CP {toolpath.vel_cp[i]:g} m/s -> {res.achievable_vel_cp[i]:.4f} m/s")
+        if idx.size > 50:
+            print(f"  ... and {idx.size - 50} more (--json lists all)")
+    if rows is not None:
+        print(f"trajectory: {args.trajectory} ({rows:,} rows at {args.rate:g} Hz)")
+    return code
+
+
+def _hms(t: float) -> str:
+    m, s = divmod(t, 60.0)
+    h, m = divmod(int(m), 60)
+    return f"{h}:{m:02d}:{s:06.3f}"
