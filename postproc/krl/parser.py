@@ -259,6 +259,10 @@ _APPROX_CODE = {name: i for i, name in enumerate(APPROX_KINDS) if name}
 _BIN_RE = re.compile(r"'B([01]+)'", re.IGNORECASE)
 _HEX_RE = re.compile(r"'H([0-9A-F]+)'", re.IGNORECASE)
 
+_BLOCK_KINDS = {
+    "if_block": "if", "for_block": "for", "while_block": "while", "loop_block": "loop",
+    "repeat_block": "repeat", "switch_block": "switch", "spline_block": "spline",
+}  # fmt: skip
 _BLOCK_END_KINDS = {
     "ENDIF": "endif", "ENDFOR": "endfor", "ENDWHILE": "endwhile", "ENDLOOP": "endloop",
     "ENDSWITCH": "endswitch", "ENDSPLINE": "endspline",
@@ -353,8 +357,26 @@ class _Builder:
         self._add(Verbatim({"def": "end", "deffct": "endfct", "defdat": "enddat"}[kind], self._span(end.children[0])))
 
     def _body(self, body: Tree) -> None:
-        for st in body.children:
-            self._statement(st)
+        """Statements of a body in order. Iterative (an explicit stack of generators), so that
+        deeply nested blocks cannot exhaust Python's recursion limit."""
+        stack = [iter(body.children)]
+        while stack:
+            try:
+                item = next(stack[-1])
+            except StopIteration:
+                stack.pop()
+                continue
+            if isinstance(item, Tree):
+                kind = str(item.data)
+                if kind == "body":
+                    stack.append(iter(item.children))
+                elif kind in _BLOCK_KINDS:
+                    stack.append(self._block(item, _BLOCK_KINDS[kind] if kind != "spline_block" else (
+                        "ptp_spline" if str(item.children[0]).upper() == "PTP_SPLINE" else "spline")))
+                else:
+                    self._statement(item)
+            else:
+                self._add(item)
 
     def _statement(self, node: Tree) -> None:
         kind = str(node.data)
@@ -367,54 +389,28 @@ class _Builder:
                 name = str(node.children[0]).upper()
             self._add(Verbatim(kind, self._span(node), name=name))
 
-    def _block(self, node: Tree, kind: str) -> None:
-        """Blocks: the head line, the bodies with their separators (ELSE, CASE), the end line."""
+    def _block(self, node: Tree, kind: str):
+        """Yields the block's head line, its bodies (as trees) with their separators (ELSE,
+        CASE, DEFAULT) and its end line, in order."""
         children = node.children
-        head_end = next(i for i, c in enumerate(children) if isinstance(c, Tree) and c.data in ("body", "case_part", "default_part", "else_part")) if any(
-            isinstance(c, Tree) and c.data in ("body", "case_part", "default_part", "else_part") for c in children
-        ) else len(children)
-        self._add(Verbatim(kind, self._span(children[0], children[head_end - 1])))
-        i = head_end
-        while i < len(children):
-            c = children[i]
+        parts = ("body", "case_part", "default_part", "else_part")
+        head_end = next((i for i, c in enumerate(children) if isinstance(c, Tree) and c.data in parts), len(children))
+        yield Verbatim(kind, self._span(children[0], children[head_end - 1]))
+        for c in children[head_end:]:
             if isinstance(c, Tree) and c.data == "body":
-                self._body(c)
+                yield c
             elif isinstance(c, Tree) and c.data in ("else_part", "case_part", "default_part"):
                 part_kind = {"else_part": "else", "case_part": "case", "default_part": "default"}[c.data]
                 inner = c.children
-                body_idx = len(inner) - 1
-                self._add(Verbatim(part_kind, self._span(inner[0], inner[body_idx - 1])))
-                self._body(inner[body_idx])
+                yield Verbatim(part_kind, self._span(inner[0], inner[-2]))
+                yield inner[-1]
             elif isinstance(c, Token) and c.type in _BLOCK_END_KINDS:
                 # ENDSPLINE may carry the block's approximation
-                self._add(Verbatim(_BLOCK_END_KINDS[c.type], self._span(c, children[-1])))
-                break
+                yield Verbatim(_BLOCK_END_KINDS[c.type], self._span(c, children[-1]))
+                return
             elif isinstance(c, Token) and c.type == "UNTIL":
-                self._add(Verbatim("until", self._span(c, children[-1])))
-                break
-            i += 1
-
-    def _st_if_block(self, node):
-        self._block(node, "if")
-
-    def _st_for_block(self, node):
-        self._block(node, "for")
-
-    def _st_while_block(self, node):
-        self._block(node, "while")
-
-    def _st_loop_block(self, node):
-        self._block(node, "loop")
-
-    def _st_repeat_block(self, node):
-        self._block(node, "repeat")
-
-    def _st_switch_block(self, node):
-        self._block(node, "switch")
-
-    def _st_spline_block(self, node):
-        kw = str(node.children[0]).upper()
-        self._block(node, "ptp_spline" if kw == "PTP_SPLINE" else "spline")
+                yield Verbatim("until", self._span(c, children[-1]))
+                return
 
     def _st_fast_run(self, node):
         assert self.fast is not None
