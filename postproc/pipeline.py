@@ -87,11 +87,40 @@ def find_dat(src: Path) -> Path | None:
     return None
 
 
+# Peak memory of a conversion per byte of program text (parse, IK of all branches,
+# configuration), measured on CAM programs; used to refuse inputs this machine cannot hold.
+BYTES_OF_MEMORY_PER_BYTE = 60
+
+
+def _available_memory() -> int | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def check_size(path: Path) -> None:
+    """Refuse, with a message, a program whose conversion would not fit in memory."""
+    size = path.stat().st_size
+    need = size * BYTES_OF_MEMORY_PER_BYTE
+    available = _available_memory()
+    if available is not None and need > available:
+        raise InputError(
+            f"{path}: {size / 1e6:.0f} MB of program needs about {need / 1e9:.1f} GB of memory to convert, "
+            f"{available / 1e9:.1f} GB are available: split the program (or convert it on a larger machine)"
+        )
+
+
 def load_programs(path: str | Path) -> list[Program]:
     """The program and its .dat (when there is one), parsed."""
     src = Path(path)
     if not src.is_file():
         raise InputError(f"cannot read {path}: no such file")
+    check_size(src)
     programs = [parse_file(src)]
     dat = find_dat(src) if src.suffix.lower() != ".dat" else None
     if dat is not None:
@@ -150,11 +179,34 @@ def _header(robot: Robot, toolpath: Toolpath, settings: Settings) -> list[str]:
 
 
 def _name_problems(programs: list[Program]) -> list[Problem]:
+    """Names the controller refuses: longer than 24 characters, or a main DEF / DEFDAT
+    that does not match its file name (a name clash on the controller)."""
     out = []
     for prog in programs:
+        stem = Path(prog.path).stem
+        first = True
         for st in prog.statements:
-            if isinstance(st, Verbatim) and st.kind in ("def", "defdat", "deffct") and len(st.name) > KRL_NAME_MAX:
-                out.append(Problem(st.span.line, 0, f"the name {st.name} is longer than KRL's {KRL_NAME_MAX} characters", True))
+            if isinstance(st, Verbatim) and st.kind in ("def", "defdat", "deffct"):
+                if len(st.name) > KRL_NAME_MAX:
+                    out.append(Problem(st.span.line, 0, f"the name {st.name} is longer than KRL's {KRL_NAME_MAX} characters", True))
+                if first and st.kind in ("def", "defdat") and st.name.upper() != stem.upper() and not stem.startswith("<"):
+                    out.append(Problem(st.span.line, 0, f"{st.kind.upper()} {st.name} does not match the file name {Path(prog.path).name}: the controller loads a module by its file name", True))
+                first = False
+    return out
+
+
+def _clash_problems(outputs: list[Path], programs: list[Program]) -> list[Problem]:
+    """An existing output .src (written over with --force) that holds another DEF."""
+    import re
+
+    out = []
+    for target, prog in zip(outputs, programs):
+        if target.suffix.lower() == ".src" and target.exists():
+            head = target.read_bytes()[:4096]
+            m = re.search(rb"^\s*(?:GLOBAL\s+)?DEF\s+(\w+)", head, re.IGNORECASE | re.MULTILINE)
+            name = next((s.name for s in prog.statements if isinstance(s, Verbatim) and s.kind == "def"), None)
+            if m and name and m.group(1).decode().upper() != name.upper():
+                out.append(Problem(0, 0, f"{target} holds DEF {m.group(1).decode()}, not {name}: a name clash; remove it or choose another -o folder", True))
     return out
 
 
@@ -231,6 +283,7 @@ def convert_programs(
                 raise InputError(f"the output {target} would overwrite the input: choose another -o folder")
             if target.exists() and not force:
                 raise InputError(f"{target} exists: use --force to write over it")
+        problems += _clash_problems(outputs, programs)
         emitted = emit_edits(programs, toolpath, configuration.status, configuration.turn, _header(robot_model, toolpath, settings))
         problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
         for target, prog, edits in zip(outputs, programs, emitted.edits):

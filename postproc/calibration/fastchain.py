@@ -8,10 +8,14 @@ link is one small matrix product and a joint rotation four elementwise column up
 
 :meth:`FastChain.solve` finds joints q* whose TCP pose equals a target by Newton's method
 from the given joints. The step uses the spherical-wrist structure: the wrist centre (the
-A5 origin) moves with A1–A3 only, so the 6×6 system splits into two 3×3 ones, solved in
-closed form (Cramer; damped least squares for the wrist block, λ = 1e-3, so that A5 ≈ 0
-stays finite). For the real chain this drops terms of the order of the link errors, which
-costs one iteration at most.
+A5 origin) moves with A1–A3 only, so the 6×6 system splits into two 3×3 ones, inverted in
+closed form (Cramer's rule; the wrist block damped, det/(det² + λ²) with λ = 1e-3, so that
+A5 ≈ 0 stays finite). The inverses are formed once at the nominal joints and reused (the
+chord variant of Newton's method): the Jacobian moves by O(|Δq|) ≈ 1e-3 over the correction
+and the neglected coupling is of the order of the link errors, so each step still gains
+about three digits; two steps reach 1e-4 mm from millimetre errors. Within about 0.1° of
+the wrist singularity the orientation cannot be corrected by small joint motions and such
+points stop unconverged.
 """
 
 from __future__ import annotations
@@ -55,45 +59,56 @@ class FastChain:
         return f
 
     # -- angles -----------------------------------------------------------------
-    def _angles(self, qT: NDArray[np.float64]) -> list[NDArray[np.float64]]:
-        """Chain angles per link from controller values ``qT`` (6, m)."""
-        lev = None
+    def _angles(self, qT: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Chain angles (6, m) per link from controller values ``qT`` (6, m)."""
+        A = qT[list(self.qi)] * self.coeff[:, None]
+        A += (self.coeff * self.theta + self.offset)[:, None]
         if np.any(self.kappa):
             p = self.lever_opw
             t2 = qT[1] * p.signs[1] - p.offsets[1]
             t23 = t2 + qT[2] * p.signs[2] - p.offsets[2]
             r3 = (p.c3 * np.sin(t23) + p.a2 * np.cos(t23)) * 1e-3
             lev = {1: p.c2 * 1e-3 * np.sin(t2) + r3, 2: r3}
-        out = []
-        for k in range(6):
-            a = qT[self.qi[k]] + self.theta[k]
-            if self.kappa[k] != 0.0 and lev is not None:
-                a = a + self.kappa[k] * lev[self.qi[k]]
-            out.append(self.coeff[k] * a + self.offset[k])
-        return out
+            for k in range(6):
+                if self.kappa[k] != 0.0 and self.qi[k] in lev:
+                    A[k] += (self.coeff[k] * self.kappa[k]) * lev[self.qi[k]]
+        return A
 
     # -- forward ----------------------------------------------------------------
     def _frames(self, qT: NDArray[np.float64], keep: bool):
         """(3, 4, m) TCP block; with ``keep`` also per link the axis (3, m) and origin (3, m)."""
         m = qT.shape[1]
         ang = self._angles(qT)
+        C, S = np.cos(ang), np.sin(ang)
         Z, O = [], []
-        T = None
-        for k in range(6):
-            if T is None:
-                T = np.repeat(self.M[0, :3, :, None], m, axis=2)
-            else:
-                T = np.matmul(self.MT[k], T)
+        # first link: M0 · Rot(axis, angle) from the constants directly
+        a = self.axes[0]
+        j, l = (a + 1) % 3, (a + 2) % 3
+        M0 = self.M[0, :3]
+        T = np.empty((3, 4, m))
+        T[:, a] = M0[:, a, None]
+        T[:, 3] = M0[:, 3, None]
+        np.multiply.outer(M0[:, j], C[0], out=T[:, j])
+        T[:, j] += np.multiply.outer(M0[:, l], S[0])
+        np.multiply.outer(M0[:, l], C[0], out=T[:, l])
+        T[:, l] -= np.multiply.outer(M0[:, j], S[0])
+        if keep:
+            Z.append(T[:, a])
+            O.append(T[:, 3])
+        for k in range(1, 6):
+            T = np.matmul(self.MT[k], T)
             a = self.axes[k]
             j, l = (a + 1) % 3, (a + 2) % 3
             if keep:
                 Z.append(T[:, a])
                 O.append(T[:, 3])
-            c, s = np.cos(ang[k]), np.sin(ang[k])
-            cj = T[:, j].copy()
-            cl = T[:, l]
-            T[:, j] = cj * c + cl * s
-            T[:, l] = cl * c - cj * s
+            c, s = C[k], S[k]
+            cj, cl = T[:, j], T[:, l]
+            u = cj * c
+            u += cl * s
+            cl *= c
+            cl -= cj * s
+            cj[...] = u
         T = np.matmul(self.endT, T)
         return T, Z, O
 
@@ -109,6 +124,22 @@ class FastChain:
             T, _, _ = self._frames(np.ascontiguousarray(q[s:e].T), False)
             res[s:e, :3, :] = T.transpose(2, 0, 1)
         return res
+
+    def _factors(self, Z, O, wc):
+        """Inverse blocks of the decoupled Jacobian at one pose: ``Ai`` (3, 3, m) maps the wrist-centre
+        displacement to A1–A3, ``Bz`` (3, 3, m) their angular velocity columns, ``Wi`` (3, 3, m) maps
+        the remaining rotation to A4–A6 (damped near the wrist singularity)."""
+        a, b, c = (_cross(Z[k], wc - O[k]) * self.coeff[k] for k in range(3))
+        bc, ca, ab = _cross(b, c), _cross(c, a), _cross(a, b)
+        det = _dot(a, bc)
+        inv = np.divide(1.0, det, out=np.zeros_like(det), where=np.abs(det) > 1e-300)
+        Ai = np.stack([bc, ca, ab]) * inv
+        Bz = np.stack([Z[k] * self.coeff[k] for k in range(3)])
+        z4, z5, z6 = (Z[k] * self.coeff[k] for k in range(3, 6))
+        c56, c64, c45 = _cross(z5, z6), _cross(z6, z4), _cross(z4, z5)
+        dw = _dot(z4, c56)
+        Wi = np.stack([c56, c64, c45]) * (dw / (dw * dw + WRIST_DAMPING**2))
+        return Ai, Bz, Wi
 
     # -- inverse ----------------------------------------------------------------
     def solve(self, target: NDArray[np.float64], q0: NDArray[np.float64], *, tol_mm: float = 1e-4,
@@ -126,10 +157,12 @@ class FastChain:
         rr = np.empty(n)
         for s in range(0, n, chunk):
             e = min(n, s + chunk)
-            qT = np.ascontiguousarray(q0[s:e].T)
+            qc = np.ascontiguousarray(q0[s:e].T)  # (6, m): the chunk's result
             tg = target[s:e]
             pt = np.ascontiguousarray(tg[:, :3, 3].T)  # (3, m)
             Rt = np.ascontiguousarray(tg[:, :3, :3].transpose(1, 2, 0))  # (3, 3, m)
+            idx = None  # indices of the points still iterating (None: all)
+            qT = qc.copy()
             for it in range(max_iter + 1):
                 T, Z, O = self._frames(qT, True)
                 p = T[:, 3]
@@ -146,24 +179,29 @@ class FastChain:
                 ne = np.sqrt(ep[0] ** 2 + ep[1] ** 2 + ep[2] ** 2)
                 nw = np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
                 done = (ne < tol_mm) & (nw < tol_rad)
+                sel = slice(None) if idx is None else idx
+                rp[s:e][sel] = ne
+                rr[s:e][sel] = nw
+                conv[s:e][sel] = done
+                qc[:, sel] = qT
                 if it == max_iter or done.all():
                     break
                 wc = O[4]
-                r = p - wc
-                v = ep - _cross(w, r)
-                # arm block: columns c_k · z_k × (wc − o_k), k = 0..2
-                cols = [_cross(Z[k], wc - O[k]) * self.coeff[k] for k in range(3)]
-                dq_arm = _cramer(cols, v)
-                b = w - sum(Z[k] * (self.coeff[k] * dq_arm[k]) for k in range(3))
-                wcols = [Z[k] * self.coeff[k] for k in range(3, 6)]
-                dq_w = _dls(wcols, b, WRIST_DAMPING)
+                if it == 0:  # factorize once (chord Newton): the Jacobian moves by O(|dq|) ≈ 1e-3
+                    Ai, Bz, Wi = self._factors(Z, O, wc)
+                v = ep - _cross(w, p - wc)
+                dq_arm = Ai[:, 0] * v[0] + Ai[:, 1] * v[1] + Ai[:, 2] * v[2]
+                b = w - (Bz[0] * dq_arm[0] + Bz[1] * dq_arm[1] + Bz[2] * dq_arm[2])
+                dq_w = Wi[:, 0] * b[0] + Wi[:, 1] * b[1] + Wi[:, 2] * b[2]
                 for k in range(3):
                     qT[self.qi[k]] += dq_arm[k]
                     qT[self.qi[k + 3]] += dq_w[k]
-            q_out[s:e] = qT.T
-            conv[s:e] = done
-            rp[s:e] = ne
-            rr[s:e] = nw
+                if done.any():  # carry on with the points not yet converged only
+                    keep = ~done
+                    idx = np.flatnonzero(keep) if idx is None else idx[keep]
+                    qT, pt, Rt = qT[:, keep], pt[:, keep], Rt[:, :, keep]
+                    Ai, Bz, Wi = Ai[:, :, keep], Bz[:, :, keep], Wi[:, :, keep]
+            q_out[s:e] = qc.T
         return q_out, conv, rp, rr
 
 
@@ -173,38 +211,6 @@ def _cross(a, b):
 
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cramer(cols, v):
-    """x (3, m) with [c0 c1 c2]·x = v, by Cramer's rule; 0 where the matrix is singular."""
-    a, b, c = cols
-    bc, ca, ab = _cross(b, c), _cross(c, a), _cross(a, b)
-    det = _dot(a, bc)
-    inv = np.divide(1.0, det, out=np.zeros_like(det), where=np.abs(det) > 1e-300)
-    return np.stack([_dot(v, bc), _dot(v, ca), _dot(v, ab)]) * inv
-
-
-def _dls(cols, v, lam: float):
-    """Damped least squares min ‖C·x − v‖² + λ²‖x‖² for C = [c0 c1 c2] (3×3 per point)."""
-    c0, c1, c2 = cols
-    l2 = lam * lam
-    m00 = _dot(c0, c0) + l2
-    m11 = _dot(c1, c1) + l2
-    m22 = _dot(c2, c2) + l2
-    m01, m02, m12 = _dot(c0, c1), _dot(c0, c2), _dot(c1, c2)
-    r0, r1, r2 = _dot(c0, v), _dot(c1, v), _dot(c2, v)
-    # symmetric 3×3 inverse by cofactors
-    a00 = m11 * m22 - m12 * m12
-    a01 = m02 * m12 - m01 * m22
-    a02 = m01 * m12 - m02 * m11
-    a11 = m00 * m22 - m02 * m02
-    a12 = m01 * m02 - m00 * m12
-    a22 = m00 * m11 - m01 * m01
-    det = m00 * a00 + m01 * a01 + m02 * a02
-    inv = 1.0 / det
-    return np.stack([(a00 * r0 + a01 * r1 + a02 * r2) * inv,
-                     (a01 * r0 + a11 * r1 + a12 * r2) * inv,
-                     (a02 * r0 + a12 * r1 + a22 * r2) * inv])
 
 
 def chain_for(model, values: NDArray[np.float64], tool2flange: NDArray[np.float64] | None = None) -> FastChain:

@@ -35,7 +35,7 @@ from postproc.timing.result import (
 from postproc.timing.ruckig_adapter import PTPPlanner
 from postproc.timing.trajectory import CPSegment, PTPSegment, Trajectory, relay
 
-TOOL_CHANGE_MM = 1e-6
+TOOL_CHANGE_MM = 1e-3  # a TCP offset that moves by more than this between points is another tool
 
 
 @dataclass
@@ -110,6 +110,7 @@ def time_parameterize(
     verify_rate_hz: float = verifymod.RATE_HZ,
     verify_tolerance: float = verifymod.TOLERANCE,
     max_replans: int = 3,
+    corner_deg: float | None = 45.0,
 ) -> TimingResult:
     """Time-parameterize a configured path.
 
@@ -126,6 +127,10 @@ def time_parameterize(
       IK where the joint chord would leave it. Default: every continuous motion, as lines.
     - ``vel_scale``, ``acc_scale``: override of the joint velocity / acceleration (and jerk) limits.
     - ``tolerance_mm``, ``tolerance_deg``: how far the decimated spline may pass from a point.
+    - ``corner_deg``: where the path turns by more than this between two CP motions (TCP
+      direction; joint direction where the TCP stands still) the robot stops at the point
+      and a new run starts (exact stop: a spline through a sharp corner or a reversal
+      within the tolerance would demand near-infinite curvature). None: never.
     - ``grid_per_knot``, ``min_intervals``: the initial toppra grid (the knots, each knot
       interval split in ``grid_per_knot``, no interval longer than 1/``min_intervals``), refined
       where the discretization costs time; ``grid_factor`` > 1 splits the final grid once more
@@ -154,9 +159,8 @@ def time_parameterize(
     jmax = robot.jmax_rad * acc_scale
     empty_v = Verification(verify_rate_hz, 0, np.zeros(n), np.zeros(n), 0.0, 0.0, verify_tolerance, True, np.zeros(n), Worst())
 
-    def failed(msg: str, upto: int = 0, times=None) -> TimingResult:
-        ts = np.full(N, np.nan) if times is None else times
-        return TimingResult(TimingStatus.FAILED, msg, float("nan"), ts, np.full(N, np.nan), np.full(N, np.nan),
+    def failed(msg: str) -> TimingResult:
+        return TimingResult(TimingStatus.FAILED, msg, float("nan"), np.full(N, np.nan), np.full(N, np.nan), np.full(N, np.nan),
                             np.zeros(N, bool), (), np.zeros(n), empty_v, Trajectory(robot, [], np.zeros((1, 3)), L, Q[0] if N else np.zeros(n)))
 
     if N == 0:
@@ -185,9 +189,9 @@ def time_parameterize(
     is_cp = cont.copy()
     is_cp[0] = False
     new_run = is_cp & (np.r_[True, ~is_cp[:-1]] | change)
+    if corner_deg is not None and N > 2:
+        new_run |= is_cp & np.r_[False, corners(Q, P, is_cp, corner_deg, 4.0 * tolerance_mm)[:-1]]
     segs: list[tuple] = []
-    i = 1
-    cp_idx = np.flatnonzero(is_cp)
     # run ends: a CP motion i ends its run when i+1 is not a CP motion or starts a new run
     run_end = is_cp & np.r_[~is_cp[1:] | new_run[1:], True]
     starts_at = np.flatnonzero(new_run)
@@ -200,7 +204,6 @@ def time_parameterize(
             segs.append(("ptp", k))
         else:
             segs.append(("cp", k - 1, run_of_start[k]))
-    del i, cp_idx
 
     tol_rad = math.radians(tolerance_deg)
     vplan = vmax * (1.0 - margin)
@@ -290,6 +293,7 @@ def time_parameterize(
             times[idx] = seg.t0 + seg.time_at(seg.point_s)
         else:
             times[seg.point] = seg.t0 + seg.duration
+    times = np.maximum.accumulate(times)  # points of a run that does not move: the time of the one before
     for k, run in runs.items():
         seg = traj.segments[k]
         q1 = run.spline(run.point_s, 1)
@@ -314,13 +318,27 @@ def time_parameterize(
     if notes:
         msg += "; " + "; ".join(notes)
     stats = TimingStats(
-        N, len(runs), sum(isinstance(s, PTPSegment) for s in traj.segments) - 0, dense_total, knots_total,
+        N, len(runs), sum(seg[0] == "ptp" for seg in segs), dense_total, knots_total,
         int(sum(r.grid.size for r in runs.values())), replans, tuple((k, v) for k, v in clock.items()),
     )
     return TimingResult(status, msg, traj.duration, times, achievable, prof_v, limited, limited_lines, ver.peak_jerk, ver, traj, stats)
 
 
 # ---------------------------------------------------------------------------
+
+
+def corners(Q, P, is_cp, corner_deg: float, min_len: float) -> np.ndarray:
+    """(N,) True at points i where CP motions i and i+1 meet at an angle above ``corner_deg``.
+
+    Directions in the chord metric (TCP mm, joints at JOINT_LENGTH_MM per rad); motions
+    shorter than ``min_len`` in it are not judged (jitter would make any angle)."""
+    d = np.c_[np.diff(P, axis=0), pathmod.JOINT_LENGTH_MM * np.diff(Q, axis=0)]  # motion into i+1
+    ln = np.linalg.norm(d, axis=1)
+    cosang = np.einsum("mi,mi->m", d[:-1], d[1:]) / np.maximum(ln[:-1] * ln[1:], 1e-300)
+    judged = (ln[:-1] >= min_len) & (ln[1:] >= min_len) & is_cp[1:-1] & is_cp[2:]
+    out = np.zeros(Q.shape[0], bool)
+    out[1:-1] = judged & (cosang < math.cos(math.radians(corner_deg)))
+    return out
 
 
 def _arr(v, shape, name, dtype=np.float64):
@@ -425,7 +443,8 @@ def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 4, factor: int = 1)
         xf = bnd.x_first
         on_bound = (x[:-1] >= 0.98 * xf[:-1]) | (x[1:] >= 0.98 * xf[1:])
         coarse = on_bound & (bnd.spread > 1.01)
-        if not (ramp.any() or coarse.any()):
+        gain = loss[ramp].sum() + (dt[coarse] * (bnd.spread[coarse] - 1.0)).sum()
+        if not (ramp.any() or coarse.any()) or gain < 1e-3 * pr.duration:
             break
         split = np.flatnonzero(ramp | coarse)
         f = np.arange(1, 4) / 4.0

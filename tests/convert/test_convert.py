@@ -235,3 +235,24 @@ def test_split_respects_byte_limit(tmp_path: Path) -> None:
     parts = [p for p in result.outputs if Path(p).name.startswith("cone_spiral_") and p.endswith(".src")]
     assert len(parts) >= 4
     assert all(Path(p).stat().st_size <= 40_000 for p in parts)
+
+
+def test_name_clashes(tmp_path: Path, capsys) -> None:
+    (tmp_path / "foo.src").write_text((SAMPLES / "wrist_pass.src").read_text())
+    code, _, err = run(["convert", str(tmp_path / "foo.src"), "--robot", ROBOT, "-o", str(tmp_path / "o")], capsys)
+    assert code == 1 and "DEF wrist_pass does not match the file name foo.src" in err
+    src = copy_sample(tmp_path, "wrist_pass.src")
+    (tmp_path / "o2").mkdir()
+    (tmp_path / "o2" / "wrist_pass.src").write_text("DEF other()\nEND\n")
+    code, _, err = run(["convert", str(src), "--robot", ROBOT, "-o", str(tmp_path / "o2"), "--force"], capsys)
+    assert code == 1 and "holds DEF other, not wrist_pass: a name clash" in err
+    assert (tmp_path / "o2" / "wrist_pass.src").read_text() == "DEF other()\nEND\n"
+
+
+def test_too_large_for_memory_is_refused(tmp_path: Path, capsys, monkeypatch) -> None:
+    import postproc.pipeline as pl
+
+    monkeypatch.setattr(pl, "_available_memory", lambda: 1000)
+    src = copy_sample(tmp_path, "wrist_pass.src")
+    code, _, err = run(["convert", str(src), "--robot", ROBOT, "-o", str(tmp_path / "o")], capsys)
+    assert code == 2 and "needs about" in err and "split the program" in err

@@ -50,26 +50,26 @@ def test_json_result(tmp_path: Path, capsys) -> None:
 def test_cell_file(tmp_path: Path, capsys) -> None:
     text = (SAMPLES / "wrist_pass.src").read_text()
     text = text.replace("$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}\n", "").replace("$BASE = $NULLFRAME\n", "")
-    (tmp_path / "part.src").write_text(text)
+    (tmp_path / "wrist_pass.src").write_text(text)
     (tmp_path / "postproc.toml").write_text(
         'robot = "kuka_kr210_2"\ntool = [300, 0, 0, 0, 0, 0]\nbase = "0,0,0,0,0,0"\n[output]\ndir = "robot_out"\nreport = "r.json"\n[checks]\nwrist_deg = 0.5\n'
     )
     cwd = os.getcwd()
     os.chdir(tmp_path)
     try:
-        code = main(["convert", "part.src"])
+        code = main(["convert", "wrist_pass.src"])
     finally:
         os.chdir(cwd)
     err = capsys.readouterr().err
     assert code == 0, err
-    assert (tmp_path / "robot_out" / "part.src").exists()
+    assert (tmp_path / "robot_out" / "wrist_pass.src").exists()
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["settings"]["wrist_deg"] == 0.5
     assert report["tools"][0]["source"] == "--tool"
     # the command line wins over the cell file
     os.chdir(tmp_path)
     try:
-        code = main(["convert", "part.src", "--wrist", "5", "-o", "other", "--report", "r2.json"])
+        code = main(["convert", "wrist_pass.src", "--wrist", "5", "-o", "other", "--report", "r2.json"])
     finally:
         os.chdir(cwd)
     assert code == 0

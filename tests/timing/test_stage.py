@@ -136,7 +136,11 @@ def test_repeated_points_and_a_standing_run():
     q3 = np.repeat(q[:1], 4, axis=0)
     res3 = time_parameterize(r, q3, tcp_positions=tcp_of(r, q3), vel_cp=np.full(4, 0.1),
                              continuous=np.array([False, True, True, True]), lines=np.arange(4))
-    assert res3.status is TimingStatus.OK and res3.cycle_time_s == 0.0
+    assert res3.status is TimingStatus.OK and res3.cycle_time_s == 0.0 and not res3.time_s.any()
+    q4 = np.r_[q[:2], np.repeat(q[1:2], 3, axis=0), q[2:3]]  # PTP, a standing run, a LIN
+    res4 = time_parameterize(r, q4, tcp_positions=tcp_of(r, q4), vel_cp=np.full(6, 0.1),
+                             continuous=np.array([False, False, True, True, True, True]), lines=np.arange(6))
+    assert np.all(res4.time_s[1:5] == res4.time_s[1]) and res4.time_s[5] > res4.time_s[4]
 
 
 def test_a_tool_change_splits_the_run():
