@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from postproc.commands.convert import _convert_one, add_common, resolve, result_json
+from postproc.commands.convert import _convert_one, add_common, resolve, result_json, write_html_report
 from postproc.errors import EXIT_OK
 from postproc.toolpath import flag_names
 
@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     for program in args.programs:
         result = _convert_one(program, opts)
         worst = max(worst, result.exit_code)
+        write_html_report(result, args)
         if args.json:
             docs.append(result_json(result))
             continue

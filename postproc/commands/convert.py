@@ -31,6 +31,7 @@ def add_common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--cell", metavar="FILE", help="cell file (default: postproc.toml in the working directory, if any)")
     p.add_argument("--report", metavar="REPORT.json", help="write the JSON report (docs/report.md)")
     p.add_argument("--json", action="store_true", help="print a machine-readable result on stdout")
+    p.add_argument("--report-html", metavar="DIR", help="write DIR/report.html: figures and the flagged lines")
     p.add_argument("--strict", action="store_true", default=None, help="refuse on warnings (singularity proximity) too")
     p.add_argument("--margin", dest="margin_deg", type=float, metavar="DEG", help="joint limit margin (default 1°)")
     p.add_argument("--wrist", dest="wrist_deg", type=float, metavar="DEG", help="wrist singularity threshold on |A5| (default 2°)")
@@ -148,12 +149,25 @@ def run(args: argparse.Namespace) -> int:
         return _run_batch(args.programs, opts, args)
     result = _convert_one(args.programs[0], opts)
     print_problems(result, sys.stderr)
+    write_html_report(result, args)
     if args.json:
         json.dump(result_json(result), sys.stdout, indent=1)
         sys.stdout.write("\n")
     elif not args.quiet:
         _summary_line(result)
     return result.exit_code
+
+
+def write_html_report(result, args) -> None:
+    if not getattr(args, "report_html", None):
+        return
+    from postproc.htmlreport import write_html
+    from postproc.report import build_report
+
+    source = None
+    if Path(result.program_path).is_file():
+        source = Path(result.program_path).read_bytes().decode("utf-8", errors="replace")
+    write_html(build_report(result), args.report_html, source)
 
 
 def _summary_line(result) -> None:
