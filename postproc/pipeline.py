@@ -232,6 +232,7 @@ def convert(
     force: bool = False,
     max_lines: int | None = None,
     max_bytes: int | None = None,
+    progress=None,
 ) -> ConvertResult:
     """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
     ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
@@ -241,7 +242,7 @@ def convert(
     return convert_programs(
         programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
         settings=settings, write=write, force=force, source_path=str(program_path),
-        max_lines=max_lines, max_bytes=max_bytes,
+        max_lines=max_lines, max_bytes=max_bytes, progress=progress,
     )
 
 
@@ -261,15 +262,21 @@ def convert_programs(
     input_paths: tuple[str, ...] | None = None,
     max_lines: int | None = None,
     max_bytes: int | None = None,
+    progress=None,
 ) -> ConvertResult:
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
     (default: the programs' paths)."""
+    step = progress or (lambda stage: None)
+    step("parse")
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
     cell = make_cell(tool, base, config)
     toolpath = extract(programs, cell, robot_model)
+    step("extract")
     configuration = configure(robot_model, toolpath, settings.configure_settings())
+    step("configure")
     checked = check(robot_model, toolpath, configuration, settings.check_settings())
+    step("check")
     problems = list(checked.problems) + _name_problems(programs)
     src_path = source_path or programs[0].path
     protected = [Path(p).resolve() for p in (input_paths if input_paths is not None else [p.path for p in programs])]
@@ -288,6 +295,7 @@ def convert_programs(
         problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
         for target, prog, edits in zip(outputs, programs, emitted.edits):
             texts[str(target)] = emit_bytes(prog, list(edits))
+        step("emit")
         if not any(p.error for p in problems):
             problems += verify(
                 robot_model, [(str(t), texts[str(t)]) for t in outputs], cell,
@@ -315,7 +323,9 @@ def convert_programs(
         from postproc.report import report_json
 
         files[Path(report)] = report_json(result).encode()
+    step("verify")
     write_atomically(files)
+    step("write")
     return result
 
 

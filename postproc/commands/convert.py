@@ -147,6 +147,9 @@ def run(args: argparse.Namespace) -> int:
         return _run_to_stdout(args.programs[0], opts, args)
     if len(args.programs) > 1 or args.jobs > 1:
         return _run_batch(args.programs, opts, args)
+    from postproc.progress import stage_bar
+
+    opts["progress"] = stage_bar(Path(args.programs[0]).name, not args.quiet and not args.json)
     result = _convert_one(args.programs[0], opts)
     print_problems(result, sys.stderr)
     write_html_report(result, args)
