@@ -190,7 +190,7 @@ def time_parameterize(
     is_cp[0] = False
     new_run = is_cp & (np.r_[True, ~is_cp[:-1]] | change)
     if corner_deg is not None and N > 2:
-        new_run |= is_cp & np.r_[False, corners(Q, P, is_cp, corner_deg, 4.0 * tolerance_mm)[:-1]]
+        new_run |= is_cp & np.r_[False, corners(Q, P, is_cp & ~change, corner_deg, 4.0 * tolerance_mm)[:-1]]
     segs: list[tuple] = []
     # run ends: a CP motion i ends its run when i+1 is not a CP motion or starts a new run
     run_end = is_cp & np.r_[~is_cp[1:] | new_run[1:], True]
@@ -331,7 +331,8 @@ def corners(Q, P, is_cp, corner_deg: float, min_len: float) -> np.ndarray:
     """(N,) True at points i where CP motions i and i+1 meet at an angle above ``corner_deg``.
 
     Directions in the chord metric (TCP mm, joints at JOINT_LENGTH_MM per rad); motions
-    shorter than ``min_len`` in it are not judged (jitter would make any angle)."""
+    shorter than ``min_len`` in it are not judged (jitter would make any angle), nor motions
+    with ``is_cp`` False (PTP, or a tool change: the TCP jumps there)."""
     d = np.c_[np.diff(P, axis=0), pathmod.JOINT_LENGTH_MM * np.diff(Q, axis=0)]  # motion into i+1
     ln = np.linalg.norm(d, axis=1)
     cosang = np.einsum("mi,mi->m", d[:-1], d[1:]) / np.maximum(ln[:-1] * ln[1:], 1e-300)
@@ -413,7 +414,7 @@ def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_
                 knots_count=int(knots.size), dense_count=int(u.size), fallback_lines=fallback_lines)
 
 
-def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 4, factor: int = 1) -> str:
+def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 2, factor: int = 1) -> str:
     """Bounds and toppra on the run's grid, refined where the discretization costs time; ''
     when it worked, else the message.
 

@@ -170,8 +170,11 @@ def solve(spline: JointSpline, bnd: Bounds, amax: np.ndarray, scale: float | Non
     try:
         import toppra  # noqa: F401  (loads matplotlib through toppra.algorithm: only here)
         from toppra.algorithm import TOPPRA
-        from toppra.constraint import DiscretizationType, JointAccelerationConstraint
-        from toppra.constraint.linear_constraint import LinearConstraint
+        from toppra.constraint import DiscretizationType
+        from toppra.constraint.linear_constraint import (
+            LinearConstraint,
+            canlinear_colloc_to_interpolate,
+        )
         from toppra.interpolator import AbstractGeometricPath
     except Exception as exc:  # noqa: BLE001  # pragma: no cover - toppra is a dependency
         return _failed(f"toppra cannot be imported: {type(exc).__name__}: {exc}")
@@ -211,7 +214,25 @@ def solve(spline: JointSpline, bnd: Bounds, amax: np.ndarray, scale: float | Non
 
     xb = np.zeros((s.size, 2))
     xb[:, 1] = np.minimum(x_first * T * T, 1e8)
-    acc = JointAccelerationConstraint(np.c_[-amax, amax], discretization_scheme=DiscretizationType.Interpolation)
+
+    class _Acc(LinearConstraint):
+        """Joint acceleration |q′ s̈ + q″ ṡ²| ≤ a, interpolation discretization: toppra's
+        JointAccelerationConstraint without its per-instance string formatting."""
+
+        def __init__(self):
+            super().__init__()
+            self.dof = n
+            self.identical = True
+            self.set_discretization_type(DiscretizationType.Interpolation)
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            ps = bnd.q1 / T
+            pss = bnd.q2 / (T * T)
+            F = np.r_[np.eye(n), -np.eye(n)]
+            g = np.r_[amax, amax]
+            return canlinear_colloc_to_interpolate(ps, pss, np.zeros_like(ps), F, g, None, None, gridpoints, identical=True)
+
+    acc = _Acc()
     try:
         inst = TOPPRA([_XBound(xb), acc], _Path(), gridpoints=s * T, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
         out = inst.compute_parameterization(0.0, 0.0)

@@ -169,3 +169,38 @@ def test_importing_the_stage_loads_neither_toppra_nor_matplotlib():
     code = "import sys, postproc.timing, postproc.commands.time; print('matplotlib' in sys.modules, 'toppra' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]
+
+
+def two_lines(angle_deg: float, n: int = 101):
+    """Two 100 mm LINs meeting at ``angle_deg`` (0: straight on, 180: reversal), dense points."""
+    r = robot()
+    q0 = np.deg2rad([0, -60, 100, 0, 45, 0])
+    from tests.timing.helpers import TOOL, joints_along
+
+    T0 = r.fk(q0) @ TOOL
+    a = np.radians(angle_deg)
+    d1, d2 = np.array([0.0, 1.0, 0.0]), np.array([0.0, np.cos(a), np.sin(a)])
+    f = np.linspace(0.0, 100.0, n)
+    pts = np.r_[T0[:3, 3] + f[:, None] * d1, T0[:3, 3] + 100.0 * d1 + f[1:, None] * d2]
+    poses = np.repeat(T0[None], len(pts), axis=0)
+    poses[:, :3, 3] = pts
+    return r, joints_along(r, poses, q0), pts
+
+
+@pytest.mark.parametrize("angle, stops", [(90.0, True), (180.0, True), (20.0, False)])
+def test_sharp_corners_and_reversals_stop_the_robot(angle, stops):
+    r, q, P = two_lines(angle)
+    from tests.timing.helpers import cp_args
+
+    res = time_parameterize(r, q, **cp_args(q, P, 0.2))
+    assert res.verification.passed, res.message
+    assert res.stats.cp_segments == (2 if stops else 1)
+    corner = 100
+    assert (res.profile_vel_cp[corner] < 1e-9) == stops
+    # a stop is not a speed limit; a bend passed within 0.05 mm is (about 3 mm of radius)
+    assert res.status is (TimingStatus.OK if stops else TimingStatus.LIMITED)
+    if not stops:
+        assert 0.05 < res.profile_vel_cp[corner] < 0.2 and res.limited[corner]
+    if stops:  # each leg: 100 mm from rest to rest
+        legs = [s.duration for s in res.trajectory.segments]
+        assert legs[0] == pytest.approx(legs[1], rel=0.05) and min(legs) > 0.1 / 0.2
