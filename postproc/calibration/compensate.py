@@ -33,7 +33,6 @@ from postproc.errors import InputError
 from postproc.kinematics import Robot
 from postproc.kinematics.frames import (
     check_transforms,
-    rotation_angle_between,
     rotation_from_abc,
 )
 
@@ -97,18 +96,20 @@ class Compensation:
         return len(self.ok)
 
 
-def _tools(tool2flange: ArrayLike, n: int):
-    """Groups (tool (4, 4), indices) of equal tools."""
-    t = check_transforms(tool2flange, "tool2flange")
-    if t.ndim == 2:
-        return [(t, slice(None))]
-    if t.shape != (n, 4, 4):
-        raise InputError(f"tool2flange must be (4, 4) or ({n}, 4, 4), got {t.shape}")
-    flat = t.reshape(n, 16)
-    if n and np.all(flat == flat[0]):
-        return [(t[0], slice(None))]
+def _groups(tools: NDArray[np.float64], s: int, e: int):
+    """(tool (4, 4), indices into the block [s, e)) for points sharing a tool."""
+    if tools.ndim == 2:
+        return [(tools, slice(None))]
+    flat = tools[s:e].reshape(e - s, 16)
+    if np.all(flat == flat[0]):
+        return [(tools[s], slice(None))]
     u, inv = np.unique(flat, axis=0, return_inverse=True)
     return [(u[k].reshape(4, 4), np.flatnonzero(inv.ravel() == k)) for k in range(len(u))]
+
+
+def _tcp(F: NDArray[np.float64], tool: NDArray[np.float64]) -> NDArray[np.float64]:
+    """TCP positions (N, 3) of flange poses F (N, 4, 4) with tool2flange ``tool`` (4, 4)."""
+    return np.einsum("nij,j->ni", F[:, :3, :3], tool[:3, 3]) + F[:, :3, 3]
 
 
 def nominal_chain(robot: Robot, tool: NDArray[np.float64]) -> FastChain:
@@ -117,6 +118,10 @@ def nominal_chain(robot: Robot, tool: NDArray[np.float64]) -> FastChain:
 
     m = ErrorModel(robot)
     return chain_for(m, m.zeros(), tool)
+
+
+#: Points per block: every stage of a block runs on arrays that stay in the cache.
+BLOCK = 32768
 
 
 def compensate(calibration: Calibration, robot: Robot, flange2robot: ArrayLike, joints: ArrayLike, *,
@@ -137,83 +142,111 @@ def compensate(calibration: Calibration, robot: Robot, flange2robot: ArrayLike, 
         raise InputError(f"orientation must be 'refuse' or 'warn', got {orientation!r}")
     if extrapolate not in (None, "nearest"):
         raise InputError(f"extrapolate must be None or 'nearest', got {extrapolate!r}")
-    F = check_transforms(flange2robot, "flange2robot")
-    F = F.reshape(-1, 4, 4)
+    if calibration.model not in ("geometric", "errormap", "polynomial"):
+        raise InputError(f"unknown calibration model {calibration.model!r}")
+    F = check_transforms(flange2robot, "flange2robot").reshape(-1, 4, 4)
     n = F.shape[0]
     q0 = np.asarray(joints, dtype=np.float64).reshape(-1, robot.n_axes)
     if q0.shape[0] != n:
         raise InputError(f"joints must be ({n}, {robot.n_axes}), got {np.shape(joints)}")
-    codes = np.zeros(n, dtype=np.uint8)
-    warns = np.zeros(n, dtype=np.uint8)
+    tools = check_transforms(tool2flange, "tool2flange")
+    if tools.ndim != 2 and tools.shape != (n, 4, 4):
+        raise InputError(f"tool2flange must be (4, 4) or ({n}, 4, 4), got {tools.shape}")
+    out = _Out(n, robot.n_axes)
     bad_q = np.isnan(q0).any(axis=1)
-    codes[bad_q] |= NO_JOINTS
-    qs = np.where(bad_q[:, None], 0.0, q0)
-    F_cmd = np.empty((n, 4, 4))
-    q_cmd = np.empty((n, robot.n_axes))
-    corr = np.full(n, np.nan)
-    resid = np.full(n, np.nan)
-    angle = np.full(n, np.nan)
-    conv = np.ones(n, dtype=bool)
-    for tool, idx in _tools(tool2flange, n):
-        Fi, qi = F[idx], qs[idx]
-        target = Fi @ tool
-        if calibration.model == "geometric":
-            g = calibration.geometric
-            fc = chain_for(g.model, g.values, tool)
-            q, cv, rp, _ = fc.solve(target, qi, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
-            Fc = robot.fk(q)
-        elif calibration.model == "errormap":
-            em = calibration.errormap
-            Rm = rotation_from_abc(np.deg2rad(em.abc_deg))
-            ang = np.rad2deg(rotation_angle_between(Rm, target[:, :3, :3]))
-            angle[idx] = ang
-            far = ang > em.max_angle_deg
-            if orientation == "refuse":
-                codes[idx] |= np.where(far, ORIENTATION, 0).astype(np.uint8)
-            else:
-                warns[idx] |= np.where(far, ORIENTATION, 0).astype(np.uint8)
-            if em.status is not None:
-                S, _ = robot.status_turn(qi)
-                codes[idx] |= np.where((np.atleast_1d(S) & 7) != em.status, CONFIGURATION, 0).astype(np.uint8)
-            p = target[:, :3, 3]
-            c, cv, ins, rp = em.inverse(p, tol_mm=tol_mm)
-            if extrapolate is None:
-                codes[idx] |= np.where(ins, 0, OUTSIDE).astype(np.uint8)
-            tc = target.copy()
-            tc[:, :3, 3] = c
-            nc = nominal_chain(robot, tool)
-            q, cq, _, _ = nc.solve(tc, qi, tol_mm=tol_mm * 0.1, tol_rad=tol_rad, max_iter=max_iter)
-            cv = cv & cq
-            Fc = Fi.copy()
-            Fc[:, :3, 3] += c - p
-        elif calibration.model == "polynomial":
-            pm = calibration.polynomial
-            desired = calibration.robot2world @ Fi @ pm.marker2flange
-            inside = pm.pose_inside(desired)
-            q = pm.inverse(desired, check=False, tol_mm=tol_mm * 0.1)
-            inside &= pm.joints_inside(q)
-            codes[idx] |= np.where(inside, 0, REGION).astype(np.uint8)
-            yr = pm.pose_coords(desired) - pm.forward_coords(q)
-            rp = np.linalg.norm(yr[:, :3], axis=1)
-            cv = (rp < tol_mm) & (np.linalg.norm(yr[:, 3:], axis=1) < tol_rad)
-            Fc = robot.fk(q)
-        else:
-            raise InputError(f"unknown calibration model {calibration.model!r}")
-        tcp_cmd = Fc[:, :3, :3] @ tool[:3, 3] + Fc[:, :3, 3]
-        corr[idx] = np.linalg.norm(tcp_cmd - target[:, :3, 3], axis=1)
-        resid[idx] = rp
-        conv[idx] = cv
-        F_cmd[idx] = Fc
-        q_cmd[idx] = q
-    codes |= np.where(conv, 0, NOT_CONVERGED).astype(np.uint8)
-    codes |= np.where(~(corr <= max_correction_mm), TOO_LARGE, 0).astype(np.uint8)
-    codes |= np.where(robot.within_limits(q_cmd), 0, LIMITS).astype(np.uint8)
+    chains: dict[bytes, FastChain] = {}
+    for s in range(0, n, BLOCK):
+        e = min(n, s + BLOCK)
+        for tool, idx in _groups(tools, s, e):
+            sel = slice(s, e) if isinstance(idx, slice) else s + idx
+            qi = q0[sel]
+            if bad_q[sel].any():
+                qi = np.where(bad_q[sel][:, None], 0.0, qi)
+            _block(calibration, robot, F[sel], qi, tool, sel, out, chains, extrapolate=extrapolate,
+                   orientation=orientation, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
+    codes = out.codes
+    codes |= (~out.conv).astype(np.uint8) * NOT_CONVERGED
+    codes |= (~(out.corr <= max_correction_mm)).astype(np.uint8) * TOO_LARGE
+    codes |= (~robot.within_limits(out.q)).astype(np.uint8) * LIMITS
     codes[bad_q] = NO_JOINTS
-    corr[bad_q] = np.nan
-    resid[bad_q] = np.nan
+    out.corr[bad_q] = np.nan
+    out.resid[bad_q] = np.nan
     ok = codes == 0
     keep = ~ok
     if keep.any():
-        F_cmd[keep] = F[keep]
-        q_cmd[keep] = q0[keep]
-    return Compensation(calibration.model, F_cmd, q_cmd, corr, ok, codes, warns, resid, angle)
+        out.F[keep] = F[keep]
+        out.q[keep] = q0[keep]
+    return Compensation(calibration.model, out.F, out.q, out.corr, ok, codes, out.warns, out.resid, out.angle)
+
+
+class _Out:
+    """Output arrays of :func:`compensate`, filled block by block."""
+
+    def __init__(self, n: int, n_axes: int):
+        self.F = np.empty((n, 4, 4))
+        self.q = np.empty((n, n_axes))
+        self.corr = np.full(n, np.nan)
+        self.resid = np.full(n, np.nan)
+        self.angle = np.full(n, np.nan)
+        self.conv = np.ones(n, dtype=bool)
+        self.codes = np.zeros(n, dtype=np.uint8)
+        self.warns = np.zeros(n, dtype=np.uint8)
+
+
+def _block(cal: Calibration, robot: Robot, Fi, qi, tool, sel, out: _Out, chains: dict, *, extrapolate, orientation,
+           tol_mm, tol_rad, max_iter) -> None:
+    """Compensate the points ``sel`` (flange poses Fi, joints qi) sharing one tool; write into ``out``."""
+    key = tool.tobytes()
+    target_p = _tcp(Fi, tool)
+    if cal.model == "geometric":
+        fc = chains.get(key)
+        if fc is None:
+            g = cal.geometric
+            fc = chains[key] = chain_for(g.model, g.values, tool)
+        q, cv, rp, _ = fc.solve(Fi, qi, target_tool=tool, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
+        Fc = robot.fk(q)
+        tcp_cmd = _tcp(Fc, tool)
+    elif cal.model == "errormap":
+        em = cal.errormap
+        Rm = rotation_from_abc(np.deg2rad(em.abc_deg))
+        # angle of Rmᵀ·R_tcp from the trace of Rmᵀ·R_flange·R_tool (a 10° test needs no small-angle form)
+        tr = np.einsum("nik,ik->n", Fi[:, :3, :3], Rm @ tool[:3, :3].T)
+        ang = np.degrees(np.arccos(np.clip((tr - 1.0) * 0.5, -1.0, 1.0)))
+        out.angle[sel] = ang
+        far = (ang > em.max_angle_deg).astype(np.uint8) * ORIENTATION
+        if orientation == "refuse":
+            out.codes[sel] |= far
+        else:
+            out.warns[sel] |= far
+        if em.status is not None:
+            S, _ = robot.status_turn(qi)
+            out.codes[sel] |= ((np.atleast_1d(S) & 7) != em.status).astype(np.uint8) * CONFIGURATION
+        c, cv, ins, rp = em.inverse(target_p, tol_mm=tol_mm)
+        if extrapolate is None:
+            out.codes[sel] |= (~ins).astype(np.uint8) * OUTSIDE
+        Fc = Fi.copy()  # the commanded pose: same orientation, moved by the correction
+        Fc[:, :3, 3] += c - target_p
+        nc = chains.get(key)
+        if nc is None:
+            nc = chains[key] = nominal_chain(robot, tool)
+        q, cq, _, _ = nc.solve(Fc, qi, target_tool=tool, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
+        cv &= cq
+        tcp_cmd = c
+    else:
+        pm = cal.polynomial
+        desired = cal.robot2world @ Fi @ pm.marker2flange
+        inside = pm.pose_inside(desired)
+        q = pm.inverse(desired, check=False, tol_mm=tol_mm * 0.1)
+        inside &= pm.joints_inside(q)
+        out.codes[sel] |= (~inside).astype(np.uint8) * REGION
+        yr = pm.pose_coords(desired) - pm.forward_coords(q)
+        rp = np.linalg.norm(yr[:, :3], axis=1)
+        cv = (rp < tol_mm) & (np.linalg.norm(yr[:, 3:], axis=1) < tol_rad)
+        Fc = robot.fk(q)
+        tcp_cmd = _tcp(Fc, tool)
+    d = tcp_cmd - target_p
+    out.corr[sel] = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
+    out.resid[sel] = rp
+    out.conv[sel] = cv
+    out.F[sel] = Fc
+    out.q[sel] = q

@@ -137,17 +137,22 @@ class ErrorMap:
         if extrapolate not in EXTRAPOLATE:
             raise InputError(f"extrapolate must be None or 'nearest', got {extrapolate!r}")
         c = np.atleast_2d(np.asarray(c, dtype=np.float64))
-        ins = self.inside(c)
+        d = self._nearest(c)
+        if extrapolate is None:
+            d[~self.inside(c)] = np.nan
+        return d
+
+    def _nearest(self, c: NDArray[np.float64]) -> NDArray[np.float64]:
+        """d(c) with the nearest value outside the volume: the grid at c clamped into the box,
+        or the nearest sample of a scattered map."""
         if self.is_grid:
             b = self.bounds
-            d = self._rgi()(np.clip(c, b[:, 0], b[:, 1]))
-        else:
-            d = self._rbf()(c)
-            if not ins.all():
-                _, j = self._tree().query(c[~ins])
-                d[~ins] = self.errors[j]
-        if extrapolate is None and not ins.all():
-            d[~ins] = np.nan
+            return self._rgi()(np.clip(c, b[:, 0], b[:, 1]))
+        d = self._rbf()(c)
+        out = ~self.inside(c)
+        if out.any():
+            _, j = self._tree().query(c[out])
+            d[out] = self.errors[j]
         return d
 
     def _tree(self) -> cKDTree:
@@ -168,22 +173,30 @@ class ErrorMap:
         """
         t = np.atleast_2d(np.asarray(target, dtype=np.float64))
         ins = self.inside(t)
-        ev = "nearest"
-        c = t - self.error_at(t, extrapolate=ev)
-        res = np.full(len(t), np.inf)
-        active = np.arange(len(t))
-        for _ in range(max_iter):
-            r = c[active] + self.error_at(c[active], extrapolate=ev) - t[active]
-            nr = np.sqrt(np.einsum("ij,ij->i", r, r))
-            res[active] = nr
+        c = t - self._nearest(t)
+        res = np.empty(len(t))
+        idx = None  # points still iterating (None: all, and then ca is c itself)
+        ca, ta = c, t
+        for it in range(max_iter + 1):
+            r = ca + self._nearest(ca) - ta
+            nr = np.sqrt(r[:, 0] ** 2 + r[:, 1] ** 2 + r[:, 2] ** 2)
             done = nr < tol_mm
-            c[active[~done]] -= r[~done]
-            active = active[~done]
-            if len(active) == 0:
+            if idx is None:
+                res[:] = nr
+            else:
+                res[idx] = nr
+            if it == max_iter or done.all():
                 break
-        if len(active):
-            r = c[active] + self.error_at(c[active], extrapolate=ev) - t[active]
-            res[active] = np.sqrt(np.einsum("ij,ij->i", r, r))
+            if not done.any():
+                ca -= r  # c ← t − d(c), in place (ca is c or its active part)
+                if idx is not None:
+                    c[idx] = ca
+                continue
+            keep = ~done
+            ca = ca[keep] - r[keep]
+            idx = np.flatnonzero(keep) if idx is None else idx[keep]
+            ta = ta[keep]
+            c[idx] = ca
         return c, res < tol_mm, ins, res
 
 

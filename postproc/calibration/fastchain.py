@@ -61,7 +61,7 @@ class FastChain:
     # -- angles -----------------------------------------------------------------
     def _angles(self, qT: NDArray[np.float64]) -> NDArray[np.float64]:
         """Chain angles (6, m) per link from controller values ``qT`` (6, m)."""
-        A = qT[list(self.qi)] * self.coeff[:, None]
+        A = (qT if self.qi == (0, 1, 2, 3, 4, 5) else qT[list(self.qi)]) * self.coeff[:, None]
         A += (self.coeff * self.theta + self.offset)[:, None]
         if np.any(self.kappa):
             p = self.lever_opw
@@ -142,12 +142,15 @@ class FastChain:
         return Ai, Bz, Wi
 
     # -- inverse ----------------------------------------------------------------
-    def solve(self, target: NDArray[np.float64], q0: NDArray[np.float64], *, tol_mm: float = 1e-4,
-              tol_rad: float = 1e-6, max_iter: int = 10, chunk: int = CHUNK):
+    def solve(self, target: NDArray[np.float64], q0: NDArray[np.float64], *, target_tool: NDArray[np.float64] | None = None,
+              tol_mm: float = 1e-4, tol_rad: float = 1e-6, max_iter: int = 10, chunk: int = CHUNK):
         """Joints (N, 6) whose TCP pose is ``target`` (N, 4, 4), by Newton from ``q0`` (N, 6).
 
-        Returns (q, converged (N,) bool, position residual (N,) mm, rotation residual (N,) rad).
+        With ``target_tool`` (4, 4), ``target`` holds flange poses and the TCP target is
+        ``target · target_tool`` (formed per chunk). Returns (q, converged (N,) bool, position
+        residual (N,) mm, rotation residual (N,) rad).
         """
+        toolT = None if target_tool is None else np.ascontiguousarray(np.asarray(target_tool, dtype=np.float64).T)
         target = np.asarray(target, dtype=np.float64)
         q0 = np.asarray(q0, dtype=np.float64)
         n = q0.shape[0]
@@ -158,9 +161,11 @@ class FastChain:
         for s in range(0, n, chunk):
             e = min(n, s + chunk)
             qc = np.ascontiguousarray(q0[s:e].T)  # (6, m): the chunk's result
-            tg = target[s:e]
-            pt = np.ascontiguousarray(tg[:, :3, 3].T)  # (3, m)
-            Rt = np.ascontiguousarray(tg[:, :3, :3].transpose(1, 2, 0))  # (3, 3, m)
+            blk = np.ascontiguousarray(target[s:e, :3, :].transpose(1, 2, 0))  # (3, 4, m)
+            if toolT is not None:
+                blk = np.matmul(toolT, blk)
+            pt = np.ascontiguousarray(blk[:, 3])  # (3, m)
+            Rt = np.ascontiguousarray(blk[:, :3])  # (3, 3, m)
             idx = None  # indices of the points still iterating (None: all)
             qT = qc.copy()
             for it in range(max_iter + 1):

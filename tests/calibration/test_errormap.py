@@ -51,7 +51,7 @@ def test_map_compensation_within_five_hundredths_inside_the_grid(kr125, grid_cas
     assert before.min() > 1.0
     # the command is the target moved by the correction, orientation kept; joints are its nominal IK
     assert np.allclose(c.flange2robot_cmd[:, :3, :3], F[:, :3, :3])
-    assert np.abs(kr125.fk(c.joints_cmd) - c.flange2robot_cmd).max() < 1e-5
+    assert np.abs(kr125.fk(c.joints_cmd) - c.flange2robot_cmd).max() < 1e-4  # Newton tolerance
     assert np.allclose(c.correction_mm, np.linalg.norm(c.flange2robot_cmd[:, :3, 3] - F[:, :3, 3], axis=1))
 
 
