@@ -18,7 +18,9 @@ lines.
 
 from __future__ import annotations
 
+import gc
 import re
+from functools import lru_cache
 from operator import itemgetter
 
 import numpy as np
@@ -33,54 +35,103 @@ def _word(letter: str) -> str:
     return r"(?:[" + letter.upper() + letter + r"]" + _BLANK + _NUM + _BLANK + r")?+"
 
 
-# Groups: 1 N, 2 G, 3.. the TABLE_LETTERS, last: the first character of a line that is
-# not plain (empty for plain lines).
-_PLAIN = (
-    _BLANK
-    + r"(?:[Nn]" + _BLANK + r"([0-9]++)" + _BLANK + r")?+"
-    + r"(?:[Gg]" + _BLANK + r"0*([0-3])(?![0-9.])" + _BLANK + r")?+"
-    + "".join(_word(c) for c in TABLE_LETTERS)
-    + r"\r?+"
-)
-LINE_RE = re.compile(r"(?m)^(?:" + _PLAIN + r"$|(.)[^\n]*+$)")
-PLAIN_RE = re.compile(_PLAIN)  # for tests: fullmatch of one line
+def _plain(letters: str) -> str:
+    """The regex of a plain line whose words are among ``letters`` (in TABLE_LETTERS order)."""
+    return (
+        _BLANK
+        + r"(?:[Nn]" + _BLANK + r"([0-9]++)" + _BLANK + r")?+"
+        + r"(?:[Gg]" + _BLANK + r"0*([0-3])(?![0-9.])" + _BLANK + r")?+"
+        + "".join(_word(c) for c in letters)
+        + r"\r?+"
+    )
+
+
+@lru_cache(maxsize=64)
+def line_regex(letters: str) -> re.Pattern[str]:
+    """Groups: 1 N, 2 G, then one per letter, last: the first character of a line that is
+    not plain (empty for plain lines). Lines with words outside ``letters`` are not plain."""
+    return re.compile(r"(?m)^(?:" + _plain(letters) + r"$|(.)[^\n]*+$)")
+
+
+PLAIN_RE = re.compile(_plain("".join(TABLE_LETTERS)))  # for tests: fullmatch of one line
 _G_CODE = {"": -1, "0": 0, "1": 1, "2": 2, "3": 3}
-_N_GROUPS = LINE_RE.groups
+_VALUE_START = r"[ \t]*[-+.0-9]"
+
+
+def _letters_used(text: str) -> str:
+    """The TABLE_LETTERS that occur as a word (a letter before a number) in the text.
+
+    Only speed depends on this: a letter left out makes its lines go to the grammar."""
+    out = []
+    for c in TABLE_LETTERS:
+        for ch in (c.upper(), c):
+            if ch in text and re.search(re.escape(ch) + _VALUE_START, text):
+                out.append(c)
+                break
+    return "".join(out)
+
+
+def _present(col: list) -> np.ndarray:
+    return np.fromiter(map(len, col), np.int32, len(col)) > 0
 
 
 def scan(text: str, n_lines: int) -> tuple[WordTable, list[int]]:
     """``(table, slow)``: the WordTable of the plain non-blank lines and the 0-based
     indices of the lines left to the grammar, for a text of ``n_lines`` lines."""
-    rows = LINE_RE.findall(text)
-    del rows[n_lines:]  # the empty match after a final line break
-    n = len(rows)
-    slow_col = list(map(itemgetter(_N_GROUPS - 1), rows))
-    slow = [i for i, s in enumerate(slow_col) if s]
-    lower = text.lower() if len(text) < 1 << 16 else None
-
-    def present(letter: str) -> bool:
-        if lower is not None:
-            return letter in lower
-        return letter in text or letter.upper() in text
-
-    g_col = list(map(itemgetter(1), rows)) if present("g") else None
-    n_col = list(map(itemgetter(0), rows)) if present("n") else None
-    values = np.full((n, len(TABLE_LETTERS)), np.nan)
-    for k, letter in enumerate(TABLE_LETTERS):
-        if not present(letter):
-            continue
-        col = list(map(itemgetter(2 + k), rows))
-        if not any(col):
-            continue
-        values[:, k] = np.fromiter(map(float, [s or "nan" for s in col]), np.float64, n)
-    g = np.fromiter(map(_G_CODE.__getitem__, g_col), np.int8, n) if g_col is not None else np.full(n, -1, np.int8)
-    nn = np.fromiter(map(float, [s or "nan" for s in n_col]), np.float64, n) if n_col is not None else np.full(n, np.nan)
-    keep = (g >= 0) | ~np.isnan(nn) | ~np.isnan(values).all(axis=1)
-    if slow:
-        keep[np.asarray(slow)] = False
-    idx = np.flatnonzero(keep)
-    table = WordTable(line=idx.astype(np.int64) + 1, g=g[idx], n=nn[idx], values=values[idx])
-    return table, slow
+    letters = _letters_used(text)
+    regex = line_regex(letters)
+    gc_was = gc.isenabled()
+    gc.disable()  # a million small tuples: the cyclic collector would walk them again and again
+    try:
+        rows = regex.findall(text)
+        del rows[n_lines:]  # the empty match after a final line break
+        n = len(rows)
+        slow_mask = _present(list(map(itemgetter(regex.groups - 1), rows)))
+        columns: list[tuple[int, list, np.ndarray]] = []  # (table column, -1 G or -2 N; strings; present)
+        for group, key in [(1, -1), (0, -2)] + [(2 + k, TABLE_LETTERS.index(c)) for k, c in enumerate(letters)]:
+            col = list(map(itemgetter(group), rows))
+            if any(col):
+                columns.append((key, col, _present(col)))
+        del rows
+        keep = np.zeros(n, bool)
+        for _, _, have in columns:
+            keep |= have
+        keep &= ~slow_mask
+        slow = np.flatnonzero(slow_mask).tolist()
+        all_kept = bool(keep.all())
+        kept = None if all_kept else np.flatnonzero(keep)
+        k = n if all_kept else len(kept)
+        rank = None if all_kept else np.cumsum(keep) - 1
+        g = np.full(k, -1, np.int8)
+        nn = np.full(k, np.nan)
+        values = np.full((k, len(TABLE_LETTERS)), np.nan)
+        for key, col, have in columns:
+            use = have & keep
+            if all_kept and use.all():
+                if key == -1:
+                    g[:] = np.fromiter(map(_G_CODE.__getitem__, col), np.int8, n)
+                    continue
+                numbers = np.fromiter(map(float, col), np.float64, n)
+                target = slice(None)
+            else:
+                pos = np.flatnonzero(use)
+                if pos.size == 0:
+                    continue
+                picked = itemgetter(*pos.tolist())(col) if pos.size > 1 else (col[int(pos[0])],)
+                target = pos if all_kept else rank[pos]
+                if key == -1:
+                    g[target] = np.fromiter(map(_G_CODE.__getitem__, picked), np.int8, pos.size)
+                    continue
+                numbers = np.fromiter(map(float, picked), np.float64, pos.size)
+            if key == -2:
+                nn[target] = numbers
+            else:
+                values[target, key] = numbers
+    finally:
+        if gc_was:
+            gc.enable()
+    line = np.arange(1, n + 1, dtype=np.int64) if all_kept else kept.astype(np.int64) + 1
+    return WordTable(line=line, g=g, n=nn, values=values), slow
 
 
 def is_plain(line: str) -> bool:

@@ -161,18 +161,64 @@ class _Frame:
     external: bool = False  # the subroutine runs in another file's context
 
 
-@dataclass
 class _Buffers:
-    line: list = field(default_factory=list)
-    motion: list = field(default_factory=list)
-    end: list = field(default_factory=list)
-    centre: list = field(default_factory=list)
-    turns: list = field(default_factory=list)
-    plane: list = field(default_factory=list)
-    feed: list = field(default_factory=list)
-    tlo: list = field(default_factory=list)
-    vector: list = field(default_factory=list)
-    count: int = 0
+    """Motion end points: runs as array chunks, single moves as pending tuples."""
+
+    def __init__(self) -> None:
+        self.chunks: list[dict] = []
+        self.pending: list[tuple] = []
+        self.count = 0
+
+    def add(self, line, kind, end, centre, turns, plane, feed, tlo, vector) -> None:
+        self.pending.append((line, kind, end, centre, turns, plane, feed, tlo, vector))
+        self.count += 1
+
+    def flush(self) -> None:
+        if not self.pending:
+            return
+        p = self.pending
+        n = len(p)
+        self.chunks.append({
+            "line": np.fromiter((t[0] for t in p), np.int64, n),
+            "motion": np.fromiter((t[1] for t in p), np.int8, n),
+            "end": np.array([t[2] for t in p], dtype=np.float64).reshape(n, 6),
+            "centre": np.array([t[3] if t[3] is not None else (np.nan,) * 3 for t in p], dtype=np.float64).reshape(n, 3),
+            "turns": np.fromiter((t[4] for t in p), np.int32, n),
+            "plane": np.fromiter((t[5] for t in p), np.int8, n),
+            "feed": np.fromiter((t[6] for t in p), np.float64, n),
+            "tlo": np.array([t[7] for t in p], dtype=np.float64).reshape(n, 3),
+            "vector": np.array([t[8] if t[8] is not None else (np.nan,) * 3 for t in p], dtype=np.float64).reshape(n, 3),
+            "n": n,
+        })
+        self.pending = []
+
+    def add_chunk(self, chunk: dict) -> None:
+        self.flush()
+        self.chunks.append(chunk)
+        self.count += chunk["n"]
+
+    def arrays(self, with_vector: bool) -> dict:
+        self.flush()
+        out = {}
+        n_total = self.count
+        specs = {"line": ((), np.int64, 0), "motion": ((), np.int8, 0), "end": ((6,), np.float64, np.nan),
+                 "centre": ((3,), np.float64, np.nan), "turns": ((), np.int32, 0), "plane": ((), np.int8, 0),
+                 "feed": ((), np.float64, np.nan), "tlo": ((3,), np.float64, 0.0), "vector": ((3,), np.float64, np.nan)}
+        for key, (shape, dtype, fill) in specs.items():
+            if key == "vector" and not with_vector:
+                continue
+            arr = np.empty((n_total,) + shape, dtype)
+            pos = 0
+            for c in self.chunks:
+                n = c["n"]
+                v = c.get(key)
+                if v is None:
+                    arr[pos:pos + n] = fill
+                else:
+                    arr[pos:pos + n] = v
+                pos += n
+            out[key] = arr
+        return out
 
 
 class Interpreter:
@@ -1076,17 +1122,8 @@ class Interpreter:
     def _straight(self, line: int, kind: int, end: np.ndarray, vec=None) -> None:
         length = float(np.linalg.norm(end[:3] - self.pos[:3]))
         feed = math.nan if kind == 0 else self._feed_mm_min(length)
-        b = self.buf
-        b.line.append(np.array([line], np.int64))
-        b.motion.append(np.array([kind], np.int8))
-        b.end.append(end[None, :].copy())
-        b.centre.append(np.full((1, 3), np.nan))
-        b.turns.append(np.zeros(1, np.int32))
-        b.plane.append(np.array([self.plane], np.int8))
-        b.feed.append(np.array([feed]))
-        b.tlo.append(self.tlo[None, :].copy())
-        b.vector.append((np.full((1, 3), np.nan) if vec is None else np.asarray(vec, float)[None, :]))
-        b.count += 1
+        self.buf.add(line, kind, tuple(end.tolist()), None, 0, self.plane, feed, tuple(self.tlo.tolist()),
+                     None if vec is None else tuple(np.asarray(vec, float).tolist()))
         self.pos = end.copy()
 
     def _arc(self, line: int, code: int, w: _Words, end: np.ndarray, col: int) -> None:
@@ -1126,17 +1163,8 @@ class Interpreter:
         turns = -turns_n if cw else turns_n
         length = _arc_length(plane, self.pos[:3], end[:3], centre, turns)
         feed = self._feed_mm_min(length)
-        bb = self.buf
-        bb.line.append(np.array([line], np.int64))
-        bb.motion.append(np.array([code // 10], np.int8))
-        bb.end.append(end[None, :].copy())
-        bb.centre.append(centre[None, :])
-        bb.turns.append(np.array([turns], np.int32))
-        bb.plane.append(np.array([plane], np.int8))
-        bb.feed.append(np.array([feed]))
-        bb.tlo.append(self.tlo[None, :].copy())
-        bb.vector.append(np.full((1, 3), np.nan) if not self.tool_vector else self.vector[None, :].copy())
-        bb.count += 1
+        self.buf.add(line, code // 10, tuple(end.tolist()), tuple(centre.tolist()), turns, plane, feed,
+                     tuple(self.tlo.tolist()), tuple(self.vector.tolist()) if self.tool_vector else None)
         self.pos = end.copy()
 
     # ---------------------------------------------------------------- canned cycles
@@ -1356,16 +1384,29 @@ class Interpreter:
             elif n and not np.isnan(f_col).all():
                 self.feed = float(f_col[~np.isnan(f_col)][-1])
             return
-        ax = vals[mv, :6].copy()
-        ax[:, :3] *= s
+        all_move = m == n
         origin = self.origin
-        if self.absolute:
-            ends = ax + origin
-            ends = _ffill_rows(ends, self.pos)
-        else:
-            ends = self.pos + np.cumsum(np.where(np.isnan(ax), 0.0, ax), axis=0)
+        ends = np.empty((m, 6))
+        for j in range(6):
+            col = vals[:, j] if all_move else vals[mv, j]
+            have = ~np.isnan(col)
+            if not have.any():
+                ends[:, j] = self.pos[j]
+                continue
+            if j < 3 and s != 1.0:
+                col = col * s
+            if self.absolute:
+                col = col + origin[j]
+                if have.all():
+                    ends[:, j] = col
+                else:
+                    idx = np.where(have, np.arange(m), -1)
+                    np.maximum.accumulate(idx, out=idx)
+                    ends[:, j] = np.where(idx >= 0, col[np.maximum(idx, 0)], self.pos[j])
+            else:
+                ends[:, j] = self.pos[j] + np.cumsum(np.where(have, col, 0.0))
         starts = np.vstack([self.pos[None, :], ends[:-1]])
-        kinds = (filled[mv] // 10).astype(np.int8)
+        kinds = ((filled if all_move else filled[mv]) // 10).astype(np.int8)
         centre = np.full((m, 3), np.nan)
         turns = np.zeros(m, np.int32)
         arc_m = np.flatnonzero(arc[mv])
@@ -1421,17 +1462,9 @@ class Interpreter:
         else:
             feed = feed_rows[mv].copy()
         feed[kinds == 0] = np.nan
-        b = self.buf
-        b.line.append(lines[mv].astype(np.int64))
-        b.motion.append(kinds)
-        b.end.append(ends)
-        b.centre.append(centre)
-        b.turns.append(turns)
-        b.plane.append(np.full(m, self.plane, np.int8))
-        b.feed.append(feed)
-        b.tlo.append(np.broadcast_to(self.tlo, (m, 3)).copy())
-        b.vector.append(np.full((m, 3), np.nan))
-        b.count += m
+        self.buf.add_chunk({"line": lines if all_move else lines[mv], "motion": kinds, "end": ends,
+                            "centre": centre if arc_m.size else None, "turns": turns if arc_m.size else None,
+                            "plane": self.plane, "feed": feed, "tlo": self.tlo.copy(), "vector": None, "n": m})
         self.pos = ends[-1].copy()
         self.motion = int(filled[-1])
         if feed_mode == 93:
@@ -1449,25 +1482,18 @@ class Interpreter:
     # ---------------------------------------------------------------- result
 
     def _toolpath(self) -> GcodeToolpath:
-        b = self.buf
-
-        def cat(parts, shape, dtype):
-            if not parts:
-                return np.zeros((0,) + shape, dtype)
-            return np.concatenate(parts).astype(dtype, copy=False)
-
-        vector = cat(b.vector, (3,), np.float64)
+        arr = self.buf.arrays(self.tool_vector)
         return GcodeToolpath(
             path=self.path,
-            line=cat(b.line, (), np.int64),
-            motion=cat(b.motion, (), np.int8),
-            end=cat(b.end, (6,), np.float64),
-            centre=cat(b.centre, (3,), np.float64),
-            turns=cat(b.turns, (), np.int32),
-            plane=cat(b.plane, (), np.int8),
-            feed=cat(b.feed, (), np.float64),
-            tool_length=cat(b.tlo, (3,), np.float64),
-            tool_axis=vector if self.tool_vector else None,
+            line=arr["line"],
+            motion=arr["motion"],
+            end=arr["end"],
+            centre=arr["centre"],
+            turns=arr["turns"],
+            plane=arr["plane"],
+            feed=arr["feed"],
+            tool_length=arr["tlo"],
+            tool_axis=arr.get("vector"),
             start=self.start.copy(),
             events=tuple(self.events),
             origins=tuple(self.origins),
