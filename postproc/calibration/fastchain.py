@@ -33,7 +33,7 @@ class FastChain:
     """Constants of one chain; see the module docstring. ``end`` (4, 4): flange · tool2flange."""
 
     def __init__(self, M: NDArray[np.float64], axes, qi, coeff, offset, theta, kappa, lever_opw,
-                 end: NDArray[np.float64], base: NDArray[np.float64] | None = None):
+                 end: NDArray[np.float64]):
         self.M = np.asarray(M, dtype=np.float64)
         self.MT = np.ascontiguousarray(np.transpose(self.M, (0, 2, 1)))
         self.axes = tuple(int(a) for a in axes)
@@ -45,18 +45,6 @@ class FastChain:
         self.lever_opw = lever_opw  # OPWParameters (for the gravity lever) or None
         self.end = np.asarray(end, dtype=np.float64)
         self.endT = np.ascontiguousarray(self.end.T)
-        if base is not None:
-            self.M = self.M.copy()
-            self.M[0] = np.asarray(base) @ self.M[0]
-            self.MT = np.ascontiguousarray(np.transpose(self.M, (0, 2, 1)))
-
-    def with_end(self, end: NDArray[np.float64]) -> FastChain:
-        """The same chain with another end transform (flange · tool)."""
-        f = FastChain.__new__(FastChain)
-        f.__dict__.update(self.__dict__)
-        f.end = np.asarray(end, dtype=np.float64)
-        f.endT = np.ascontiguousarray(f.end.T)
-        return f
 
     # -- angles -----------------------------------------------------------------
     def _angles(self, qT: NDArray[np.float64]) -> NDArray[np.float64]:

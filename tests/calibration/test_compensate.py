@@ -86,6 +86,14 @@ def test_fast_chain_matches_the_model(comet):
     q = sim.sample_joints(comet.robot, 300, cube=CUBE, seed=9)
     fc = chain_for(g.model, g.values, tool)
     assert np.abs(fc.fk(q) - g.poses(q, tool)).max() < 1e-9
+    # with compliance under gravity, and solving it
+    spec = sim.ErrorSpec({"A2.compliance": 0.05, "A3.compliance": -0.03, "L2": 1.0}, 0.1, 0.01, seed=2)
+    t = sim.true_robot(comet.robot, spec)
+    fc = chain_for(t.model, t.values, tool)
+    assert np.abs(fc.fk(q) - t.poses(q, tool)).max() < 1e-9
+    target = comet.robot.fk(q) @ tool
+    qs, conv, _, _ = fc.solve(target, q)
+    assert conv.all() and np.abs(t.poses(qs, tool)[:, :3, 3] - target[:, :3, 3]).max() < 1e-4
 
 
 def test_refused_points_keep_the_nominal_command(comet):
