@@ -31,7 +31,8 @@ from postproc.toolpath import (
 )
 
 TWO_PI = 2.0 * math.pi
-T_ZERO_DEG = 1e-3  # |axis| below this counts as 0 when matching the program's T
+T_ZERO_DEG = 0.5  # |axis| below this counts as 0 when matching the program's T
+T_NEAR_DEG = 5.0  # ... and below this when the turn T asks for is outside the limits
 
 
 @dataclass(frozen=True)
@@ -198,10 +199,17 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         axis_numbers = np.asarray(robot.axis_numbers) - 1
         bits = (T_prog[has_t][:, None] >> axis_numbers[None, :]) & 1
         negative = q0 < 0
-        # An axis within 0.001° of 0 meets either T bit: targets written with 3 or 4 decimals
-        # move the joints by ~1e-4°, so a joint taught at 0 comes back as ±1e-5°.
+        want_negative = bits[:, None, None, :].astype(bool)
+        # T selects among the turns of an axis that lie inside the limits. An axis within
+        # T_ZERO_DEG of 0 meets either bit; an axis within T_NEAR_DEG of 0 whose other turn is
+        # outside the limits keeps its value (a calibration or the rounding of the targets
+        # moved it across 0). The emitted T is then rewritten to match (a warning, see below).
+        other = np.where(want_negative, q0 - TWO_PI, q0 + TWO_PI)
+        lo_all, hi_all = robot.limits_rad[:, 0], robot.limits_rad[:, 1]
+        other_feasible = (other >= lo_all) & (other <= hi_all)
         on_zero = np.abs(q0) < math.radians(T_ZERO_DEG)
-        turn_ok[has_t] = np.all((negative == bits[:, None, None, :].astype(bool)) | on_zero, axis=3)
+        near = np.abs(q0) < math.radians(T_NEAR_DEG)
+        turn_ok[has_t] = np.all((negative == want_negative) | on_zero | (near & ~other_feasible), axis=3)
     allowed = valid & status_ok[:, :, None] & turn_ok
 
     # dynamic programming over chains; states (branch, offset) flattened
@@ -288,8 +296,9 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     for i in np.flatnonzero(changed_t)[:50].tolist():
         problems.append(Problem(
             int(toolpath.line[i]), FLAG_STATUS,
-            f"T rewritten from {int(toolpath.turn[i])} to {int(T[i])}: an axis of this target lies within "
-            f"{T_ZERO_DEG:g}° of 0 on the side the program's T does not select",
+            f"T rewritten from {int(toolpath.turn[i])} to {int(T[i])}: an axis lies within {T_NEAR_DEG:g}° of 0 on the side "
+            f"the program's T does not select, and the turn T selects is outside the limits (or the axis is within "
+            f"{T_ZERO_DEG:g}° of 0); the configuration is the same",
             False,
         ))
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))

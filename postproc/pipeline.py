@@ -15,6 +15,8 @@ import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from postproc import __version__
 from postproc.cell import Cell, Frame, parse_frame_arg, read_config_dat
 from postproc.check import CheckResult, CheckSettings, check
@@ -24,7 +26,8 @@ from postproc.extract import extract
 from postproc.kinematics import Robot, load_robot
 from postproc.krl import Program, emit_bytes, parse_file
 from postproc.krl.ir import Verbatim
-from postproc.toolpath import FLAG_STATUS, Toolpath
+from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, xyzabc_from_pose
+from postproc.toolpath import FLAG_COMPENSATION, FLAG_STATUS, Toolpath
 from postproc.verify import VerifySettings, verify
 from postproc.write_krl import KRL_NAME_MAX, emit_edits
 
@@ -66,6 +69,8 @@ class ConvertResult:
     exit_code: int
     outputs: tuple[str, ...] = ()
     texts: dict[str, bytes] = field(default_factory=dict)
+    correction_mm: np.ndarray | None = None  # (N,) TCP correction per motion, with a calibration
+    calibration: str | None = None
 
     def settings_dict(self) -> dict:
         return asdict(self.settings)
@@ -161,7 +166,55 @@ def _prepare(program_path, robot, tool, base, config, settings: Settings):
     return robot_model, programs, toolpath, configuration
 
 
-def _header(robot: Robot, toolpath: Toolpath, settings: Settings) -> list[str]:
+def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max_correction_mm: float):
+    """Configure against the calibrated robot and write commands that make it reach the targets.
+
+    The program's BASE and TOOL are in the calibration's world frame. The target flange pose
+    in the identified robot's base is ``world2robot · BASE · target · TOOL⁻¹``; compensation
+    finds the joints q* that make the identified model reach it, and the commanded pose is the
+    nominal FK of q*, written back in the program's BASE: ``BASE⁻¹ · FK(q*) · TOOL``, so the
+    controller's nominal IK lands on q*. The corrected path is configured and checked again."""
+    from postproc.calibration import REASONS, compensate
+
+    cart = ~toolpath.is_joint
+    nominal = toolpath.flange2robot.copy()
+    nominal[cart] = calib.world2robot @ nominal[cart]
+    tp_nominal = toolpath.with_(flange2robot=nominal)
+    first = configure(robot, tp_nominal, settings.configure_settings())
+    problems: list[Problem] = [p for p in first.problems if p.error]
+    n = len(toolpath)
+    correction = np.full(n, np.nan)
+    if problems or not cart.any():
+        return tp_nominal, first, None, correction, problems
+    tools = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.tools])
+    bases = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
+    idx = np.flatnonzero(cart)
+    comp = compensate(calib, robot, nominal[idx], first.joints[idx], tool2flange=tools[toolpath.tool_id[idx]],
+                      max_correction_mm=max_correction_mm)
+    correction[idx] = comp.correction_mm
+    for k in np.flatnonzero(~comp.ok)[:200].tolist():
+        problems.append(Problem(int(toolpath.line[idx[k]]), FLAG_COMPENSATION, f"cannot compensate: {comp.reasons[k]}", True))
+    commanded = nominal.copy()
+    commanded[idx] = comp.flange2robot_cmd
+    targets = np.full((n, 6), np.nan)
+    targets[idx] = xyzabc_from_pose(
+        invert_transforms(bases[toolpath.base_id[idx]]) @ commanded[idx] @ tools[toolpath.tool_id[idx]]
+    )
+    # round to what is written, so that configuration, check and verification see the written targets
+    targets = np.round(targets, 4)
+    written = commanded.copy()
+    written[idx] = bases[toolpath.base_id[idx]] @ pose_from_xyzabc(targets[idx]) @ invert_transforms(tools[toolpath.tool_id[idx]])
+    corrected = toolpath.with_(flange2robot=written, target=np.where(cart[:, None], targets, toolpath.target))
+    configuration = configure(robot, corrected, settings.configure_settings())
+    changed = np.flatnonzero(~(np.abs(configuration.branch[idx] - first.branch[idx]) == 0))
+    if changed.size:
+        problems.append(Problem(int(toolpath.line[idx[changed[0]]]), FLAG_COMPENSATION,
+                                "compensation changes the configuration of this point", True))
+    del REASONS
+    return corrected, configuration, targets, correction, problems
+
+
+def _header(robot: Robot, toolpath: Toolpath, settings: Settings, calib=None) -> list[str]:
     def frame_text(f: Frame) -> str:
         return "{" + ", ".join(f"{k} {v:g}" for k, v in zip("XYZABC", f.xyzabc)) + "} (" + f.source + ")"
 
@@ -170,6 +223,9 @@ def _header(robot: Robot, toolpath: Toolpath, settings: Settings) -> list[str]:
         lines.append(f";* tool {frame_text(f)}")
     for f in toolpath.bases:
         lines.append(f";* base {frame_text(f)}")
+    if calib is not None:
+        lines.append(f";* compensated with the {calib.model} calibration {Path(calib.path).name if calib.path else ''} "
+                     f"(targets are commands for the calibrated robot)")
     lines.append(
         f";* checks: limits margin {settings.margin_deg:g} deg, wrist {settings.wrist_deg:g} deg, "
         f"shoulder {settings.shoulder_mm:g} mm, elbow {settings.elbow_deg:g} deg, "
@@ -233,6 +289,7 @@ def convert(
     max_lines: int | None = None,
     max_bytes: int | None = None,
     progress=None,
+    calibration=None,
 ) -> ConvertResult:
     """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
     ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
@@ -242,7 +299,7 @@ def convert(
     return convert_programs(
         programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
         settings=settings, write=write, force=force, source_path=str(program_path),
-        max_lines=max_lines, max_bytes=max_bytes, progress=progress,
+        max_lines=max_lines, max_bytes=max_bytes, progress=progress, calibration=calibration,
     )
 
 
@@ -263,6 +320,8 @@ def convert_programs(
     max_lines: int | None = None,
     max_bytes: int | None = None,
     progress=None,
+    calibration=None,
+    max_correction_mm: float = 5.0,
 ) -> ConvertResult:
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
@@ -271,13 +330,26 @@ def convert_programs(
     step("parse")
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
     cell = make_cell(tool, base, config)
+    calib = None
+    if calibration is not None:
+        from postproc.calibration import load_calibration
+
+        calib = load_calibration(calibration, robot_model)
     toolpath = extract(programs, cell, robot_model)
     step("extract")
-    configuration = configure(robot_model, toolpath, settings.configure_settings())
+    pre_problems: list[Problem] = []
+    new_targets = None
+    compensation = None
+    if calib is None:
+        configuration = configure(robot_model, toolpath, settings.configure_settings())
+    else:
+        toolpath, configuration, new_targets, compensation, pre_problems = _compensate(
+            robot_model, toolpath, calib, settings, max_correction_mm
+        )
     step("configure")
     checked = check(robot_model, toolpath, configuration, settings.check_settings())
     step("check")
-    problems = list(checked.problems) + _name_problems(programs)
+    problems = list(checked.problems) + pre_problems + _name_problems(programs)
     src_path = source_path or programs[0].path
     protected = [Path(p).resolve() for p in (input_paths if input_paths is not None else [p.path for p in programs])]
     outputs: list[Path] = []
@@ -291,7 +363,10 @@ def convert_programs(
             if target.exists() and not force:
                 raise InputError(f"{target} exists: use --force to write over it")
         problems += _clash_problems(outputs, programs)
-        emitted = emit_edits(programs, toolpath, configuration.status, configuration.turn, _header(robot_model, toolpath, settings))
+        emitted = emit_edits(
+            programs, toolpath, configuration.status, configuration.turn,
+            _header(robot_model, toolpath, settings, calib), new_targets,
+        )
         problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
         for target, prog, edits in zip(outputs, programs, emitted.edits):
             texts[str(target)] = emit_bytes(prog, list(edits))
@@ -302,6 +377,11 @@ def convert_programs(
                 toolpath.flange2robot, configuration.joints, toolpath.line,
                 VerifySettings(margin_deg=settings.margin_deg, flip_deg=settings.flip_deg),
             )
+            if compensation is not None:
+                too_far = ~(np.nan_to_num(compensation, nan=0.0) <= max_correction_mm + 1e-9)
+                if too_far.any():
+                    problems.append(Problem(int(toolpath.line[np.argmax(too_far)]), FLAG_COMPENSATION,
+                                            f"verification: a correction exceeds {max_correction_mm} mm", True))
         if max_lines is not None or max_bytes is not None:
             texts, outputs = _split(programs, outputs, texts, max_lines, max_bytes, force, protected)
     problems.sort(key=lambda p: (p.line, not p.error, p.flag))
@@ -315,6 +395,7 @@ def convert_programs(
     result = ConvertResult(
         __version__, str(src_path), robot_model, toolpath, configuration, checked, tuple(problems), settings,
         status, code, tuple(str(p) for p in outputs) if status == "written" else (), texts,
+        correction_mm=compensation, calibration=str(calibration) if calibration is not None else None,
     )
     files: dict[Path, bytes] = {}
     if status == "written":

@@ -61,6 +61,8 @@ def build_report(result) -> dict:
                 "base": int(tp.base_id[i]),
             }
         )
+        if result.correction_mm is not None:
+            motions[-1]["correction_mm"] = _r(result.correction_mm[i])
     counts: dict[str, int] = {}
     for i in range(16):
         bit = 1 << i
@@ -80,6 +82,7 @@ def build_report(result) -> dict:
         "tools": [_frame(f) for f in tp.tools],
         "bases": [_frame(f) for f in tp.bases],
         "settings": result.settings_dict(),
+        "calibration": result.calibration,
         "summary": {
             "status": result.status,
             "motions": len(tp),

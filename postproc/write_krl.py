@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from postproc.krl.emit import Edit, aggregate_edits, format_status, row_target_edits
+from postproc.krl.emit import Edit, aggregate_edits, format_number, format_status, row_target_edits
 from postproc.krl.ir import MASK_S, MASK_T, MOTION_KINDS, Aggregate, BitString, Motion, Program, Verbatim
 from postproc.toolpath import REF_DECL, REF_INLINE, REF_ROW, Toolpath
 
@@ -110,14 +110,39 @@ def emit_edits(
             brace = src.text.rindex("}", int(table.start[r]), int(table.end[r]))
             edits[0].append(_st_insert(brace, int(s_new[k]), int(t_new[k]), True))
 
+        if new_targets is not None:
+            edits[0].extend(_missing_field_inserts(src, rows, values[:, :6], table))
+
     # structured inline motions
-    for i in np.flatnonzero((toolpath.ref_kind == REF_INLINE) & ptp).tolist():
+    inline = toolpath.ref_kind == REF_INLINE
+    for i in np.flatnonzero(inline & (ptp | (new_targets is not None))).tolist():
         st = src.statements[int(toolpath.ref[i])]
         assert isinstance(st, Motion)
-        if isinstance(st.target, Aggregate):
+        if not isinstance(st.target, Aggregate):
+            continue
+        if new_targets is not None and not np.isnan(new_targets[i]).all():
+            edits[0].extend(_aggregate_target_edits(src, st.target, new_targets[i]))
+        if ptp[i]:
             edits[0].extend(_aggregate_st_edits(src, st.target, int(status[i]), int(turn[i]), True))
 
-    # declared points: one S/T per declaration; a point used with two configurations is a conflict
+    # declared points: one target and one S/T per declaration; a point used with two is a conflict
+    moved: dict[int, np.ndarray] = {}
+    if new_targets is not None:
+        for i in np.flatnonzero(toolpath.ref_kind == REF_DECL).tolist():
+            if np.isnan(new_targets[i]).all():
+                continue
+            sym = int(toolpath.ref[i])
+            if sym in moved and np.abs(moved[sym] - new_targets[i]).max() > 0.5e-4:
+                conflicts.append((int(toolpath.line[i]), f"point {toolpath.symbols[sym]} is used by motions that need different corrected targets: declare one point per use"))
+                continue
+            moved[sym] = new_targets[i]
+    if moved:
+        decls = _declarations(programs)
+        for sym, target in moved.items():
+            found = decls.get(toolpath.symbols[sym])
+            if found is not None:
+                p_index, agg = found
+                edits[p_index].extend(_aggregate_target_edits(programs[p_index], agg, target))
     wanted: dict[int, tuple[int, int, int]] = {}
     for i in np.flatnonzero((toolpath.ref_kind == REF_DECL) & ptp).tolist():
         sym = int(toolpath.ref[i])
@@ -138,6 +163,38 @@ def emit_edits(
             binary = ("'B" in prog.text or "'b" in prog.text) if p_index > 0 else uses_binary
             edits[p_index].extend(_aggregate_st_edits(prog, agg, s, t, binary))
     return EmitResult(tuple(tuple(e) for e in edits), tuple(conflicts))
+
+
+_XYZABC = ("X", "Y", "Z", "A", "B", "C")
+
+
+def _aggregate_target_edits(program: Program, agg: Aggregate, target: np.ndarray) -> list[Edit]:
+    """Rewrite X..C of an aggregate (mm, deg); fields it lacks are inserted before the brace."""
+    nums = agg.numbers()
+    values = {k: float(v) for k, v in zip(_XYZABC, target) if np.isfinite(v) and (k not in nums or nums[k] != float(v))}
+    present = {k: v for k, v in values.items() if k in nums}
+    out = aggregate_edits(agg, present)
+    missing = [k for k in _XYZABC if k in values and k not in nums]
+    if missing:
+        last = max(f.end for f in agg.fields)
+        brace = program.text.index("}", last)
+        out.append(Edit(brace, brace, "".join(f", {k} {format_number(values[k])}" for k in missing)))
+    return out
+
+
+def _missing_field_inserts(program: Program, rows: np.ndarray, values: np.ndarray, table) -> list[Edit]:
+    """Fields X..C that a partial table row lacks but that now have a new value."""
+    from postproc.krl.ir import MASK_AXIS
+
+    out: list[Edit] = []
+    present = (table.mask[rows][:, None].astype(np.int64) >> np.arange(6)[None, :]) & 1
+    need = np.isfinite(values) & (present == 0) & ((table.mask[rows] & MASK_AXIS) == 0)[:, None]
+    for k in np.flatnonzero(need.any(axis=1)).tolist():
+        r = int(rows[k])
+        brace = program.text.rindex("}", int(table.start[r]), int(table.end[r]))
+        text = "".join(f", {_XYZABC[j]} {format_number(values[k, j])}" for j in np.flatnonzero(need[k]).tolist())
+        out.append(Edit(brace, brace, text))
+    return out
 
 
 def _declarations(programs: list[Program]) -> dict[str, tuple[int, Aggregate]]:

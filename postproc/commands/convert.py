@@ -28,6 +28,7 @@ def add_common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--tool", metavar="X,Y,Z,A,B,C", help="TCP in the flange frame (mm, deg), when the program sets none")
     p.add_argument("--base", metavar="X,Y,Z,A,B,C", help="BASE in the robot base frame (mm, deg), when the program sets none")
     p.add_argument("--config", metavar="CONFIG.DAT", help="$config.dat with TOOL_DATA[n] / BASE_DATA[n]")
+    p.add_argument("--calibration", metavar="CALIBRATION.toml", help="compensate every point with this calibration (docs/calibration.md)")
     p.add_argument("--cell", metavar="FILE", help="cell file (default: postproc.toml in the working directory, if any)")
     p.add_argument("--report", metavar="REPORT.json", help="write the JSON report (docs/report.md)")
     p.add_argument("--json", action="store_true", help="print a machine-readable result on stdout")
@@ -66,6 +67,7 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         "tool": args.tool or cell.get("tool"),
         "base": args.base or cell.get("base"),
         "config": args.config or cell.get("config"),
+        "calibration": args.calibration or cell.get("calibration"),
         "report": args.report or (cell.get("report") if write else None),
         "settings": Settings(**checks, strict=strict),
         "write": write,

@@ -39,3 +39,8 @@ meta = {"robot": robot.id, "frame": "instrument", "spheres_mm": "s1 0 0 0; s2 40
 open("kr125_spheres.csv", "w").write(format_csv(pd.DataFrame(cols), meta))
 PY
 echo "wrote kr125_spheres.csv"
+
+# the KR 210-2 of the cone-spiral cell, for `postproc convert --calibration`
+postproc simulate-measurements --robot kuka_kr210_2 --errors kr210_2_errors.toml --noise 0.02 --poses 60 \
+  --cube 2300 0 700 900 --seed 11 -o kr210_2_meas.csv --truth kr210_2_truth.json
+postproc calibrate kr210_2_meas.csv --robot kuka_kr210_2 --model geometric -o kr210_2_geometric.toml --tool-point 300 0 0

@@ -1,0 +1,68 @@
+"""convert --calibration: the corrected program makes the (simulated) real robot reach the CAM targets."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+import postproc
+from postproc.calibration import simulate as sim
+from postproc.kinematics import load_robot
+from postproc.kinematics.frames import pose_from_xyzabc
+from postproc.pipeline import prepare
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLES = ROOT / "samples"
+CAL = SAMPLES / "calibration" / "kr210_2_geometric.toml"
+ROBOT = "kuka_kr210_2"
+
+
+def test_compensated_program_reaches_the_targets_on_the_true_robot(tmp_path: Path) -> None:
+    for ext in (".src", ".dat"):
+        shutil.copy2(SAMPLES / f"cone_spiral{ext}", tmp_path / f"cone_spiral{ext}")
+    result = postproc.convert(tmp_path / "cone_spiral.src", ROBOT, outdir=tmp_path / "out", calibration=CAL)
+    assert result.status == "written", result.problems
+    robot = load_robot(ROBOT)
+    truth = sim.true_robot(robot, sim.load_spec(SAMPLES / "calibration" / "kr210_2_errors.toml"))
+    # what the controller does with the written program: its nominal IK, with the written S/T
+    _, out_tp, out_cfg = prepare(tmp_path / "out" / "cone_spiral.src", robot)
+    original = result.toolpath  # corrected toolpath; the CAM targets are those of the input
+    _, in_tp, _ = prepare(tmp_path / "cone_spiral.src", robot)
+    cart = ~in_tp.is_joint
+    tool = pose_from_xyzabc(in_tp.tools[0].as_array())
+    base = pose_from_xyzabc(in_tp.bases[0].as_array())
+    reached = truth.world_poses(out_cfg.joints[cart], tool)  # true TCP in the world frame
+    wanted = base @ pose_from_xyzabc(in_tp.target[cart])
+    err = np.linalg.norm(reached[:, :3, 3] - wanted[:, :3, 3], axis=1)
+    # the nominal program would miss by millimetres; the compensated one by the identification error
+    nominal = truth.world_poses(prepare(tmp_path / "cone_spiral.src", robot)[2].joints[cart], tool)
+    nominal_err = np.linalg.norm(nominal[:, :3, 3] - wanted[:, :3, 3], axis=1)
+    assert nominal_err.mean() > 2.0
+    assert err.max() < 0.15, err.max()
+    assert err.mean() < 0.1  # the identification error here: 0.084 mm, against 7 mm uncompensated
+    # corrections are reported per motion and stay below the bound
+    c = result.correction_mm[cart]
+    assert np.all(c > 0) and np.all(c <= 5.0)
+    del original, out_tp
+
+
+def test_calibration_for_another_robot_is_refused(tmp_path: Path, capsys) -> None:
+    from postproc.cli import main
+
+    code = main(["check", str(SAMPLES / "cone_spiral.src"), "--robot", "kuka_kr210_r2700_2", "--calibration", str(CAL)])
+    assert code == 2
+    assert "kuka_kr210_2" in capsys.readouterr().err
+
+
+def test_correction_bound_refuses(tmp_path: Path) -> None:
+    for ext in (".src", ".dat"):
+        shutil.copy2(SAMPLES / f"cone_spiral{ext}", tmp_path / f"cone_spiral{ext}")
+    from postproc.pipeline import convert_programs, load_programs
+
+    result = convert_programs(load_programs(tmp_path / "cone_spiral.src"), ROBOT, outdir=tmp_path / "out",
+                              calibration=CAL, max_correction_mm=1.0)
+    assert result.status == "refused"
+    assert any("correction above the bound" in p.message for p in result.errors)
+    assert not (tmp_path / "out").exists()
