@@ -178,14 +178,14 @@ def write_text_atomic(path: str | Path, text: str) -> None:
         raise
 
 
-def _clean(x: Any) -> Any:
+def plain_values(x: Any) -> Any:
     """Numbers and containers of numbers as plain Python values (for TOML and JSON)."""
     if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
+        return {str(k): plain_values(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [plain_values(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return plain_values(x.tolist())
     if isinstance(x, (np.floating, float)):
         return float(x)
     if isinstance(x, (np.integer,)):
@@ -208,7 +208,7 @@ def calibration_document(cal: Calibration) -> dict[str, Any]:
         g = cal.geometric
         doc["frame"]["tool_point_mm"] = [float(v) for v in g.tool_point]
     doc["source"] = {k: (str(v) if not isinstance(v, (int, float)) else v) for k, v in cal.source.items()}
-    doc["statistics"] = _toml_stats(_clean(cal.statistics))
+    doc["statistics"] = _toml_stats(plain_values(cal.statistics))
     if cal.model == "geometric":
         g = cal.geometric
         params = {}

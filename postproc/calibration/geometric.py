@@ -296,7 +296,6 @@ class ErrorModel:
         B = self.base_transform(values, base0)
         M = self.link_transforms(values)
         ang = self.angles(values, q)
-        _, co = self.joint_terms(values)
         tool = np.asarray(tool0, dtype=np.float64) + values[6:9]
         cols_t: list[tuple[int, NDArray]] = []  # (param index, world direction (N,3) or (3,))
         cols_r: list[tuple[int, NDArray, NDArray, NDArray | None]] = []  # (index, axis, origin, scale)
@@ -348,7 +347,6 @@ class ErrorModel:
         for i, z, o, s in cols_r:
             c = np.cross(z, p - o)
             J[:, :, i] = c if s is None else c * s[:, None]
-        del co
         return p, J
 
     def chain_poses(self, values, q, tool2flange=None) -> NDArray[np.float64]:
@@ -651,6 +649,10 @@ def identify(
         **obs,
         "before": _stats(before),
         "after": _stats(after),
+        "region": {  # where the model was fitted: measured positions (world) and joint ranges
+            "positions_min_mm": P.min(axis=0).tolist(), "positions_max_mm": P.max(axis=0).tolist(),
+            "joints_min_deg": np.rad2deg(q.min(axis=0)).tolist(), "joints_max_deg": np.rad2deg(q.max(axis=0)).tolist(),
+        },
     }
     result = GeometricModel(model, x, base0, tool0, tuple(status), se, merged)
     ident = Identification(result, tuple(model.names[i] for i in kept), merged, stats, before, after)
@@ -664,27 +666,6 @@ def identify(
         ident.validation_before, ident.validation_after = vb, va
         stats["validation"] = {"poses": int(qv.shape[0]), "before": _stats(vb), "after": _stats(va)}
     return ident
-
-
-def geometric_from_file_values(robot: Robot, values_file: dict[str, float], robot2world, tool_point,
-                               status: dict[str, str] | None = None, se_file: dict[str, float] | None = None,
-                               compliance: bool | None = None) -> GeometricModel:
-    """Build a :class:`GeometricModel` from parameters in file units (mm, deg, deg/m) by name."""
-    comp = any(k.endswith(".compliance") for k in values_file) if compliance is None else compliance
-    model = ErrorModel(robot, compliance=comp)
-    x = model.zeros()
-    se = np.full(len(model.params), math.nan)
-    st = ["nominal"] * len(model.params)
-    for k, v in values_file.items():
-        i = model.index(k)
-        x[i] = v / model.params[i].to_file
-    for k, v in (se_file or {}).items():
-        i = model.index(k)
-        se[i] = v / model.params[i].to_file
-    for k, v in (status or {}).items():
-        st[model.index(k)] = v
-    return GeometricModel(model, x, np.asarray(robot2world, dtype=np.float64),
-                          np.asarray(tool_point, dtype=np.float64), tuple(st), se)
 
 
 def xyzabc(T: NDArray[np.float64]) -> list[float]:

@@ -37,7 +37,12 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from postproc.errors import InputError
-from postproc.kinematics.frames import abc_from_rotation, rotation_from_abc, transform
+from postproc.kinematics.frames import (
+    abc_from_rotation,
+    rotation_angle_between,
+    rotation_from_abc,
+    transform,
+)
 
 JOINT_COLUMNS = ("a1", "a2", "a3", "a4", "a5", "a6")
 SPHERE_COLUMNS = tuple(f"s{i}_{c}" for i in (1, 2, 3) for c in "xyz")
@@ -266,8 +271,6 @@ def read_errormap_csv(path: str | Path) -> MapData:
             raise InputError(f"{p}: orientation needs all of a, b, c (KUKA degrees)")
         o = _numbers(df, ("a", "b", "c"), p, lines)
         R = rotation_from_abc(np.deg2rad(o))
-        from postproc.kinematics.frames import rotation_angle_between
-
         ang = np.rad2deg(rotation_angle_between(R[0], R))
         if ang.max() > 0.5:
             i = int(np.argmax(ang))

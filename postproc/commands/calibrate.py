@@ -14,32 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from postproc.calibration import iso9283
-from postproc.calibration.errormap import MAX_ANGLE_DEG, fit_errormap
-from postproc.calibration.files import (
-    Calibration,
-    _clean,
-    save_calibration,
-    write_text_atomic,
-)
-from postproc.calibration.geometric import RANK_TOL, identify, xyzabc
-from postproc.calibration.measurements import (
-    format_csv,
-    measurements_frame,
-    read_errormap_csv,
-    read_measurements,
-)
-from postproc.calibration.plan import joints_frame, krl_program, plan_poses
-from postproc.calibration.polynomial import fit_polynomial, pose_errors
-from postproc.calibration.simulate import (
-    DEFAULT_TOOL_POINT,
-    default_cube,
-    load_spec,
-    simulate_errormap,
-    simulate_measurements,
-)
 from postproc.errors import EXIT_OK, InputError
 from postproc.kinematics import load_robot
+
+# The calibration package (scipy, pandas) is imported by the commands when they run, so that
+# building the CLI's parser stays cheap for every other command. Defaults shown in the help,
+# equal to the library's (tests/calibration/test_cli.py checks):
+RANK_TOL = 1e-6
+MAX_ANGLE_DEG = 10.0
+DEFAULT_TOOL_POINT = (250.0, 60.0, -40.0)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -149,6 +132,18 @@ def _fmt(s: dict) -> str:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
+    from postproc.calibration import iso9283
+    from postproc.calibration.errormap import fit_errormap
+    from postproc.calibration.files import (
+        Calibration,
+        plain_values,
+        save_calibration,
+        write_text_atomic,
+    )
+    from postproc.calibration.geometric import identify, xyzabc
+    from postproc.calibration.measurements import read_errormap_csv, read_measurements
+    from postproc.calibration.polynomial import fit_polynomial, pose_errors
+
     robot = load_robot(args.robot)
     out = _check_output(args.output, args.measurements, args.validate)
     source = {"measurements": args.measurements, "command": _command_line()}
@@ -160,6 +155,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
             raise InputError(f"{args.measurements}: measured on {meas.meta['robot']!r}, not {robot.id!r}")
         val = read_measurements(args.validate) if args.validate else None
         source["poses"] = len(meas)
+        if meas.temperature is not None:
+            source["temperature_c"] = f"{meas.temperature.min():.1f} to {meas.temperature.max():.1f}"
         if val is not None:
             source["validation"] = args.validate
     if args.model == "geometric":
@@ -240,13 +237,25 @@ def run_calibrate(args: argparse.Namespace) -> int:
     save_calibration(cal, out)
     lines.append(f"wrote {out}")
     if args.report:
-        write_text_atomic(args.report, json.dumps(_clean(report), indent=2, allow_nan=True) + "\n")
+        write_text_atomic(args.report, json.dumps(plain_values(report), indent=2, allow_nan=True) + "\n")
         lines.append(f"wrote {args.report}")
     print("\n".join(lines))
     return EXIT_OK
 
 
 def run_simulate(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from postproc.calibration.files import write_text_atomic
+    from postproc.calibration.geometric import xyzabc
+    from postproc.calibration.measurements import format_csv, measurements_frame
+    from postproc.calibration.simulate import (
+        default_cube,
+        load_spec,
+        simulate_errormap,
+        simulate_measurements,
+    )
+
     robot = load_robot(args.robot)
     spec = load_spec(args.errors)
     out = _check_output(args.output, None if args.errors in ("comet", "none", "random") else args.errors)
@@ -258,8 +267,6 @@ def run_simulate(args: argparse.Namespace) -> int:
             raise InputError(f"--grid must be at least 2, got {args.grid}")
         pts, err, truth = simulate_errormap(robot, spec, grid=args.grid, cube=cube, abc_deg=args.abc,
                                             noise_mm=args.noise, seed=args.seed)
-        import pandas as pd
-
         df = pd.DataFrame({"x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2],
                            "dx": np.round(err[:, 0], 6), "dy": np.round(err[:, 1], 6), "dz": np.round(err[:, 2], 6),
                            "a": args.abc[0], "b": args.abc[1], "c": args.abc[2]})
@@ -287,6 +294,10 @@ def run_simulate(args: argparse.Namespace) -> int:
 
 
 def run_plan(args: argparse.Namespace) -> int:
+    from postproc.calibration.files import write_text_atomic
+    from postproc.calibration.measurements import format_csv
+    from postproc.calibration.plan import joints_frame, krl_program, plan_poses
+
     robot = load_robot(args.robot)
     out = _check_output(args.output)
     if out.suffix.lower() != ".src":

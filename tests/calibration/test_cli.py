@@ -80,3 +80,12 @@ def test_command_errors_exit_2(tmp_path, capsys):
     assert "unknown key 'noise'" in capsys.readouterr().err
     assert main(["calibrate-plan", "--robot", R, "--poses", "3", "--candidates", "50", "-o", str(tmp_path / "p.txt")]) == 2
     assert not (tmp_path / "c.toml").exists()
+
+
+def test_command_defaults_are_the_library_defaults():
+    from postproc.calibration.errormap import MAX_ANGLE_DEG
+    from postproc.calibration.geometric import RANK_TOL
+    from postproc.calibration.simulate import DEFAULT_TOOL_POINT
+    from postproc.commands import calibrate as cmd
+
+    assert (cmd.RANK_TOL, cmd.MAX_ANGLE_DEG, cmd.DEFAULT_TOOL_POINT) == (RANK_TOL, MAX_ANGLE_DEG, DEFAULT_TOOL_POINT)
