@@ -10,14 +10,15 @@ one tool. Its path is built in three steps, all vectorized over the run's points
    smallest step (steps wrapped to ±π and summed, so A4/A6 keep their turns); where the
    steps stay large the motion is split finer (fast wrist swings near singularities).
    Dense CAM points (steps of a millimetre) are never split.
-2. **Decimate** (:func:`decimate`): keep a subset of the points such that the cubic spline
+2. **Decimate and smooth** (:func:`decimate`): keep a subset of the points as knots, with
+   values smoothed towards the least-squares fit of all points, such that the cubic spline
    through them passes within ``tolerance_mm`` (position) and ``tolerance_rad``
-   (orientation) of every dropped point, measured normal to the path with the Jacobian
-   at the point (a tangential offset along the path is no error). Points where the
-   programmed speed changes are always kept. Refinement adds the worst point of every
-   interval that fails, until none fails: jittery dense points collapse to a few knots
-   per centimetre, which is what toppra needs (on raw jittery waypoints it stretches
-   durations many times and breaks acceleration limits between gridpoints).
+   (orientation) of every point, measured normal to the path with the Jacobian at the
+   point (a tangential offset along the path is no error). Points where the programmed
+   speed changes are always knots. Refinement adds the worst point of every interval that
+   fails, until none fails: jittery dense points collapse to a few knots per centimetre,
+   which is what toppra needs (on raw jittery waypoints it stretches durations many times
+   and breaks acceleration limits between gridpoints).
 3. **Spline** (:class:`JointSpline`): a not-a-knot cubic spline of the joints over the
    chord-length parameter normalised to s ∈ [0, 1].
 """
@@ -321,28 +322,56 @@ def chord_parameter(q: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Decimation:
-    """Kept point indices (K,), the parameter of every point (M,) after arc-length
-    re-parameterization (mm, same metric as :func:`chord_parameter`), the largest error
-    ratio reached (≤ 1 within tolerance), the largest deviation of the spline's speed
-    ‖d(p, L·q)/du‖ from 1, and the refinement rounds."""
+    """Kept point indices (K,) and the spline's values there ``q_knots`` (K, n) (smoothed:
+    not the points' own values, except at the two ends), the parameter of every point (M,)
+    after arc-length re-parameterization (mm, same metric as :func:`chord_parameter`), the
+    largest error ratio reached (≤ 1 within tolerance), the largest deviation of the
+    spline's speed ‖d(p, L·q)/du‖ from 1, and the refinement rounds."""
 
     keep: np.ndarray
+    q_knots: np.ndarray
     u: np.ndarray
     max_ratio: float
     speed_deviation: float
     rounds: int
 
 
+def _smooth(u, q, idx, qk, fixed, iters: int):
+    """Move the free knot values towards a least-squares fit of all points: each knot by the
+    mean residual of the points around it, weighted by its hat function (Jacobi steps)."""
+    K = idx.size
+    if K < 3 or iters <= 0:
+        return qk
+    uk = u[idx]
+    k = np.clip(np.searchsorted(uk, u, side="right") - 1, 0, K - 2)
+    wr = (u - uk[k]) / (uk[k + 1] - uk[k])
+    wl = 1.0 - wr
+    den = np.bincount(k, wl, K) + np.bincount(k + 1, wr, K)
+    free = ~fixed & (den > 0)
+    for _ in range(iters):
+        e = CubicSpline(uk, qk, bc_type="not-a-knot" if K > 3 else "natural")(u) - q
+        for j in range(q.shape[1]):
+            num = np.bincount(k, wl * e[:, j], K) + np.bincount(k + 1, wr * e[:, j], K)
+            qk[free, j] -= num[free] / den[free]
+    return qk
+
+
 def decimate(
     u: np.ndarray, q: np.ndarray, J: np.ndarray, tol_mm: float, tol_rad: float, mandatory: np.ndarray,
     joint_tol_rad: float | None = None, initial_mm: float = 20.0, max_rounds: int = 60,
-    uniform_tol: float = 2e-3, max_reparam: int = 4,
+    uniform_tol: float = 2e-3, max_reparam: int = 4, smooth_iters: int = 2,
 ) -> Decimation:
-    """Choose spline knots among the points (see module doc).
+    """Choose spline knots among the points and smooth their values (see module doc).
 
     ``u`` (M,) strictly increasing parameter (mm), ``q`` (M, n), ``J`` (M, 6, n) Jacobian at
     the TCP, ``mandatory`` (M,) bool. Errors normal to the path: the twist error J·e minus
     its component along the path tangent J·q′ (least squares in the metric mm, rad·tol_mm/tol_rad).
+
+    Every round: the cubic spline through the knots, ``smooth_iters`` smoothing steps of the
+    knot values (the ends stay exact), the errors at every point; the worst point of every
+    interval over the tolerance becomes a knot. Smoothing keeps the noise of jittery points
+    out of the spline's curvature (an interpolating spline would carry each kept point's
+    noise into q″, which toppra's acceleration constraint then chases).
 
     Once within tolerance, the parameter is replaced by the spline's own arc length (in the
     chord metric) and the check repeated, so that ‖dp/ds‖ is nearly constant between knots
@@ -351,7 +380,8 @@ def decimate(
     keep = mandatory.copy()
     keep[0] = keep[-1] = True
     if M <= 2:
-        return Decimation(np.flatnonzero(keep), u, 0.0, 0.0, 0)
+        idx = np.flatnonzero(keep)
+        return Decimation(idx, q[idx].copy(), u, 0.0, 0.0, 0)
     keep[1:] |= np.diff(np.floor(u / initial_mm)) > 0
     L = tol_mm / tol_rad
     jtol = joint_tol_rad if joint_tol_rad is not None else 10.0 * tol_rad
@@ -360,9 +390,14 @@ def decimate(
     dev = 0.0
     reparam = 0
     u = u.copy()
+    values = q.copy()  # the spline's value at each point if it is a knot (smoothed once a knot)
     for rounds in range(1, max_rounds + 1):
         idx = np.flatnonzero(keep)
-        spl = CubicSpline(u[idx], q[idx], bc_type="not-a-knot" if idx.size > 3 else "natural")
+        fixed = np.zeros(idx.size, bool)
+        fixed[[0, -1]] = True
+        qk = _smooth(u, q, idx, values[idx].copy(), fixed, smooth_iters)
+        values[idx] = qk
+        spl = CubicSpline(u[idx], qk, bc_type="not-a-knot" if idx.size > 3 else "natural")
         e = spl(u) - q
         d = spl(u, 1)
         xi = np.einsum("mij,mj->mi", J, e)
@@ -376,12 +411,14 @@ def decimate(
             np.linalg.norm(r[:, 3:], axis=1) / tol_rad,
             np.abs(ej).max(axis=1) / jtol,
         ])
-        ratio[keep] = 0.0
-        mx = np.maximum.reduceat(ratio, idx)  # interval [idx[k], idx[k+1]) (last: the end point alone)
-        bad = mx > 1.0
+        # the worst free point of every interval [idx[k], idx[k+1]) that fails
+        free_ratio = np.where(keep, 0.0, ratio)
+        mx = np.maximum.reduceat(ratio, idx)
+        mx_free = np.maximum.reduceat(free_ratio, idx)
+        bad = (mx > 1.0) & (mx_free > 0.0)
         if bad.any():
             iv = np.cumsum(keep) - 1
-            cand = np.flatnonzero((ratio == mx[iv]) & bad[iv] & (ratio > 1.0))
+            cand = np.flatnonzero((free_ratio == mx_free[iv]) & bad[iv] & ~keep)
             _, first = np.unique(iv[cand], return_index=True)
             keep[cand[first]] = True
             continue
@@ -394,7 +431,9 @@ def decimate(
         u = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u))]
     else:  # pragma: no cover - max_rounds is far above what doubling needs
         keep[ratio > 1.0] = True
-    return Decimation(np.flatnonzero(keep), u, float(ratio.max()), dev, rounds)
+        values[keep] = q[keep]
+    idx = np.flatnonzero(keep)
+    return Decimation(idx, values[idx].copy(), u, float(ratio.max()), dev, rounds)
 
 
 # ---------------------------------------------------------------------------

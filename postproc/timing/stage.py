@@ -404,7 +404,7 @@ def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_
     uu = dec.u
     total = float(uu[-1])
     knots = uu[keep] / total
-    spline = pathmod.JointSpline(knots, qu[keep])
+    spline = pathmod.JointSpline(knots, dec.q_knots)
     # speed of every knot interval: that of the motion owning its right-end point
     owner_u = dense.owner[uidx]  # run-local point index owning each unique point
     knot_cap = V[a + owner_u[keep[1:]]] * 1000.0 * (1.0 - tcp_margin)

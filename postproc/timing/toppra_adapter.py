@@ -4,14 +4,19 @@ Constraints at the gridpoints (all vectorized here, toppra only runs its passes)
 
 - joint velocity and the programmed TCP speed, both first order, as one bound on x = ṡ²:
   x ≤ min_j (v_j / |q′_j(s)|)² and x ≤ (v_cp / ‖p′(s)‖)², p′ = J_v(q) q′ the TCP's
-  derivative along the path (toppra has no TCP-speed constraint of its own);
-- joint acceleration, toppra's ``JointAccelerationConstraint`` with the Interpolation
-  discretization (enforced at both ends of every interval).
+  derivative along the path (toppra has no TCP-speed constraint of its own). Each
+  gridpoint gets the least bound over its two intervals, sampled inside them: x is linear
+  in s between gridpoints, so the profile then holds the bound between them too;
+- joint acceleration, the form of toppra's ``JointAccelerationConstraint`` with the
+  Interpolation discretization (enforced at both ends of every interval), with a
+  planning margin for what happens between gridpoints.
 
-toppra (TOPPRA, seidel solver) runs on σ = s·T, T an estimate of the run's duration, so that
-dσ/dt ≈ 1 whatever the run's length: on s ∈ [0, 1] directly a run of minutes has x ≈ 1e-7,
-where toppra's fixed tolerances (it lowers x by 1e-8 at every forward step, caps x at 1e4)
-distort or break the profile. The profile is then read as ParametrizeConstAccel does
+The path parameter is s ∈ [0, 1] (the spline's, normalised); toppra (TOPPRA, seidel
+solver) is handed σ = s·T, T an estimate of the run's duration, so that dσ/dt ≈ 1 and
+x = σ̇² ≈ 1 whatever the run's length: toppra's constants are absolute (1e-8 tolerances, x
+capped near 1e4 in places, 1e8 for "no bound"). Measured on s ∈ [0, 1] directly the cycle
+times agree within 0.01 % for runs from 10 ms to 30 min, so this is a safety margin, not a
+fix for a failure seen here. The profile is then read as ParametrizeConstAccel does
 (constant s̈ on every interval), but evaluated by :mod:`postproc.timing.trajectory`.
 
 ``import toppra`` loads matplotlib (``toppra.algorithm`` imports pyplot): it happens only
