@@ -1,0 +1,487 @@
+"""G-code toolpath -> a new KRL program (.src, and .dat with ``points="dat"``).
+
+The program is written from a template (docs/gcode.md):
+
+    &ACCESS RVP / &REL 1 / DEF NAME( )
+    ;* what it was made from and how
+    ;FOLD INI / BAS (#INITMOV,0 ) / ;ENDFOLD
+    $BASE = {...}  $TOOL = {...}  $ORI_TYPE = #VAR  $CIRC_TYPE = #BASE  $APO.CDIS = ..
+    PTP home (joints)                      the robot's home, or ``home=``
+    PTP first target                       the approach
+    G0 -> LIN at ``rapid_speed`` m/s (or PTP with ``rapid="ptp"``)
+    G1 -> LIN with $VEL.CP = F / 60000 m/s (F in mm/min; G93 / G95 converted per block)
+    G2/G3 -> CIRC {aux}, {end}, pieces of at most 180° (helices: also within ``chord_mm`` of
+             the helix), or LIN points within ``chord_mm`` (``arcs="lin"``)
+    comments -> ; comments, M-codes -> configurable KRL lines, G4 -> WAIT SEC
+    PTP home / END
+
+Targets are the tool tip in the BASE frame (the workpiece, or the machine zero of the
+program's coordinates); the orientation is ``orientation`` (A, B, C; default A 0, B 90,
+C 0: the tool's X axis, its working direction, points down -Z of BASE) turned by the
+rotary axes through the machine definition.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import unicodedata
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from postproc import __version__
+from postproc.errors import InputError
+from postproc.gcode import arcs
+from postproc.gcode.machine import THREE_AXIS, Machine, tool_in_workpiece
+from postproc.gcode.toolpath import GcodeToolpath
+from postproc.kinematics.frames import pose_from_xyzabc, xyzabc_from_pose
+
+KRL_NAME_MAX = 24
+
+DEFAULT_MCODES: dict[str, tuple[str, ...]] = {
+    "M3": ("WAIT SEC 0", "$OUT[2] = FALSE", "$OUT[1] = TRUE"),
+    "M4": ("WAIT SEC 0", "$OUT[2] = TRUE", "$OUT[1] = TRUE"),
+    "M5": ("WAIT SEC 0", "$OUT[1] = FALSE"),
+    "M7": ("WAIT SEC 0", "$OUT[3] = TRUE"),
+    "M8": ("WAIT SEC 0", "$OUT[4] = TRUE"),
+    "M9": ("WAIT SEC 0", "$OUT[3] = FALSE", "$OUT[4] = FALSE"),
+    "M0": ("HALT",),
+    "M1": ("; M1 optional stop",),
+    "M60": ("HALT",),
+    "M62": ("$OUT[{P+1}] = TRUE",),
+    "M63": ("$OUT[{P+1}] = FALSE",),
+    "M64": ("WAIT SEC 0", "$OUT[{P+1}] = TRUE"),
+    "M65": ("WAIT SEC 0", "$OUT[{P+1}] = FALSE"),
+    "M6": ("; tool change: T{T}",),
+    "S": ("; spindle speed S{S}",),
+}
+
+
+@dataclass(frozen=True)
+class KrlOptions:
+    """How the KRL program is written (see the module docstring and docs/gcode.md)."""
+
+    name: str = "GCODE"
+    rapid: str = "lin"  # "lin" or "ptp"
+    arcs: str = "circ"  # "circ" or "lin"
+    chord_mm: float = 0.01
+    points: str = "inline"  # "inline" or "dat"
+    rapid_speed: float = 0.5  # m/s, G0 as LIN
+    max_speed: float = 2.0  # m/s: $VEL.CP is capped here
+    orientation: tuple[float, float, float] = (0.0, 90.0, 0.0)
+    home: tuple[float, ...] | None = None  # joints (deg); None: the robot's home
+    apo_mm: float = 0.1  # $APO.CDIS for G64 without P
+    mcodes: dict = field(default_factory=dict)  # overrides of DEFAULT_MCODES
+    decimals: int = 3
+    source_name: str = ""
+    source_lines: int = 0
+
+
+@dataclass(frozen=True)
+class Generated:
+    """The KRL text, and for each .src line the G-code line it came from (0: none)."""
+
+    src: str
+    dat: str | None
+    line_map: tuple[int, ...]
+
+
+def krl_name(stem: str) -> str:
+    """A KRL module name from a file name: letters, digits and '_', a letter first, 24 at most."""
+    text = unicodedata.normalize("NFKD", stem).encode("ascii", "ignore").decode()
+    text = re.sub(r"[^A-Za-z0-9_]", "_", text)
+    text = re.sub(r"_+", "_", text).strip("_")
+    if not text or not text[0].isalpha():
+        text = "P" + text
+    return text[:KRL_NAME_MAX].rstrip("_") or "GCODE"
+
+
+def krl_comment(text: str) -> str:
+    """A G-code comment as the text of a KRL ';' comment: ASCII, no control characters."""
+    text = unicodedata.normalize("NFKD", text).encode("ascii", "replace").decode()
+    return "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in text).rstrip()
+
+
+@dataclass
+class _Moves:
+    """KRL motions, columnar (machine coordinates before the machine transform)."""
+
+    kind: np.ndarray  # 0 PTP, 1 LIN, 2 CIRC
+    end: np.ndarray  # (M, 6)
+    aux: np.ndarray  # (M, 6), NaN unless CIRC
+    source: np.ndarray  # (M,) index of the G-code motion
+    speed: np.ndarray  # (M,) m/s, NaN for PTP
+    vector: np.ndarray | None  # (M, 3) tool-axis vectors
+
+
+def _expand(tp: GcodeToolpath, opts: KrlOptions, rapid_ptp: bool) -> _Moves:
+    """G-code motions -> KRL motions: arcs split into CIRC pieces or linearised (vectorized)."""
+    n = len(tp)
+    starts = tp.starts
+    is_arc = tp.turns != 0
+    pieces = np.ones(n, np.int64)
+    angle = np.zeros(n)
+    if is_arc.any():
+        ia = np.flatnonzero(is_arc)
+        planes = tp.plane[ia]
+        angle_a = np.empty(ia.size)
+        radius = np.empty(ia.size)
+        rise = np.empty(ia.size)
+        for p in (0, 1, 2):
+            sel = planes == p
+            if not sel.any():
+                continue
+            k = ia[sel]
+            a, b, nn = arcs.PLANE_AXES[p]
+            angle_a[sel] = arcs.sweep(p, starts[k, :3], tp.end[k, :3], tp.centre[k], tp.turns[k])
+            radius[sel] = np.hypot(starts[k, a] - tp.centre[k, a], starts[k, b] - tp.centre[k, b])
+            rise[sel] = tp.end[k, nn] - starts[k, nn]
+        angle[ia] = angle_a
+        tol = max(opts.chord_mm, 1e-6)
+        if opts.arcs == "lin":
+            with np.errstate(invalid="ignore", divide="ignore"):
+                step = np.where(tol < radius, 2 * np.arccos(np.clip(1 - tol / radius, -1, 1)), np.pi / 2)
+            step = np.minimum(step, np.pi / 2)
+            pieces[ia] = np.maximum(1, np.ceil(np.abs(angle_a) / step - 1e-9)).astype(np.int64)
+        else:
+            base = np.maximum(1, np.ceil(np.abs(angle_a) / np.pi - 1e-9)).astype(np.int64)
+            helix = np.abs(rise) > 1e-9
+            if helix.any():
+                base[helix] = _helix_pieces(radius[helix], rise[helix], angle_a[helix], base[helix], tol)
+            pieces[ia] = base
+    total = int(pieces.sum())
+    src = np.repeat(np.arange(n), pieces)
+    first = np.cumsum(pieces) - pieces
+    k = np.arange(total) - first[src] + 1  # 1 .. pieces
+    frac_end = k / pieces[src]
+    frac_mid = (k - 0.5) / pieces[src]
+    arc_rows = is_arc[src]
+    end = tp.end[src].copy()
+    aux = np.full((total, 6), np.nan)
+    if arc_rows.any():
+        r = np.flatnonzero(arc_rows)
+        g = src[r]
+        s6 = starts[g]
+        e6 = tp.end[g]
+        pts = arcs.arc_points(tp.plane[g], s6[:, :3], e6[:, :3], tp.centre[g], angle[g], frac_end[r])
+        end[r, :3] = pts
+        end[r, 3:] = s6[:, 3:] + frac_end[r, None] * (e6[:, 3:] - s6[:, 3:])
+        if opts.arcs != "lin":
+            mid = arcs.arc_points(tp.plane[g], s6[:, :3], e6[:, :3], tp.centre[g], angle[g], frac_mid[r])
+            aux[r, :3] = mid
+            aux[r, 3:] = s6[:, 3:] + frac_mid[r, None] * (e6[:, 3:] - s6[:, 3:])
+    motion = tp.motion[src]
+    kind = np.where(arc_rows & (opts.arcs != "lin"), 2, 1).astype(np.int8)
+    if rapid_ptp:
+        kind[motion == 0] = 0
+    speed = np.where(motion == 0, opts.rapid_speed, tp.feed[src] / 60000.0)
+    speed[kind == 0] = np.nan
+    vector = tp.tool_axis[src] if tp.tool_axis is not None else None
+    return _Moves(kind, end, aux, src, speed, vector)
+
+
+def _helix_pieces(radius, rise, angle, base, tol) -> np.ndarray:
+    """Pieces per helical arc so that the KRL circle through each piece's start, middle and
+    end stays within ``tol`` of the helix (and at most 180° each)."""
+    n = base.astype(np.int64).copy()
+    for _ in range(40):
+        dev = _helix_deviation(radius, rise / n, angle / n)
+        bad = dev > tol
+        if not bad.any():
+            break
+        n[bad] = np.ceil(n[bad] * 1.5).astype(np.int64)
+        n = np.minimum(n, 100000)
+    return n
+
+
+def _helix_deviation(radius, rise, phi) -> np.ndarray:
+    """Largest distance (M,) between a helix piece (radius, rise over the swept angle phi)
+    and the circle through its start, middle and end points."""
+    t = np.linspace(0.0, 1.0, 33)
+    th = phi[:, None] * t[None, :]
+    pts = np.stack([radius[:, None] * np.cos(th), radius[:, None] * np.sin(th), rise[:, None] * t[None, :]], axis=2)
+    p0, pm, p1 = pts[:, 0], pts[:, 16], pts[:, 32]
+    a, b = pm - p0, p1 - p0
+    nrm = np.cross(a, b)
+    nn = np.einsum("ni,ni->n", nrm, nrm)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centre = p0 + (np.cross(nrm, a) * np.einsum("ni,ni->n", b, b)[:, None]
+                       + np.cross(b, nrm) * np.einsum("ni,ni->n", a, a)[:, None]) / (2 * nn[:, None])
+        unit = nrm / np.sqrt(nn)[:, None]
+    rad = np.linalg.norm(p0 - centre, axis=1)
+    rel = pts - centre[:, None, :]
+    h = np.einsum("nti,ni->nt", rel, unit)
+    inplane = np.sqrt(np.maximum(np.einsum("nti,nti->nt", rel, rel) - h * h, 0.0))
+    dev = np.sqrt(h * h + (inplane - rad[:, None]) ** 2).max(axis=1)
+    return np.where(np.isfinite(dev), dev, np.inf)
+
+
+def _targets(moves: _Moves, machine: Machine, orientation) -> tuple[np.ndarray, np.ndarray]:
+    """KRL targets (M, 6) and CIRC auxiliary points (M, 6) in BASE (tool tip, KUKA A, B, C)."""
+    R0 = pose_from_xyzabc(np.array([0, 0, 0, *orientation], dtype=float))[:3, :3]
+
+    def frames(points: np.ndarray, vector) -> np.ndarray:
+        if machine is THREE_AXIS or (not machine.words and not machine.tool_vector):
+            out = np.empty((points.shape[0], 6))
+            out[:, :3] = points[:, :3]
+            out[:, 3:] = xyzabc_from_pose(np.vstack([np.hstack([R0, np.zeros((3, 1))]), [0, 0, 0, 1]]))[3:]
+            return out
+        pos, _, Rw = tool_in_workpiece(machine, points, vector)
+        T = np.zeros((points.shape[0], 4, 4))
+        T[:, :3, :3] = Rw @ R0
+        T[:, :3, 3] = pos
+        T[:, 3, 3] = 1.0
+        return xyzabc_from_pose(T)
+
+    target = frames(moves.end, moves.vector)
+    aux = np.full_like(target, np.nan)
+    circ = moves.kind == 2
+    if circ.any():
+        aux[circ] = frames(moves.aux[circ], moves.vector[circ] if moves.vector is not None else None)
+    return target, aux
+
+
+def _format_mline(template: str, values: dict) -> str:
+    def sub(m: re.Match) -> str:
+        letter, sign, k = m.group(1), m.group(2), m.group(3)
+        if letter == "text":
+            return values.get("text", "")
+        v = values.get(letter)
+        if v is None:
+            return "?"
+        if sign:
+            v = v + int(k) if sign == "+" else v - int(k)
+        return f"{v:g}" if not float(v).is_integer() else str(int(v))
+
+    return re.sub(r"\{(text|[A-Z])(?:([+-])(\d+))?\}", sub, template)
+
+
+def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOptions,
+             machine: Machine = THREE_AXIS, tool_lengths: bool = True) -> Generated:
+    """The KRL program of an interpreted G-code toolpath."""
+    if opts.rapid not in ("lin", "ptp"):
+        raise InputError(f"rapid must be 'lin' or 'ptp', got {opts.rapid!r}")
+    if opts.arcs not in ("circ", "lin"):
+        raise InputError(f"arcs must be 'circ' or 'lin', got {opts.arcs!r}")
+    if opts.points not in ("inline", "dat"):
+        raise InputError(f"points must be 'inline' or 'dat', got {opts.points!r}")
+    if not (0 < opts.chord_mm < 100):
+        raise InputError(f"the chord tolerance must be between 0 and 100 mm, got {opts.chord_mm}")
+    if not (0 < opts.rapid_speed <= 10):
+        raise InputError(f"the rapid speed must be between 0 and 10 m/s, got {opts.rapid_speed}")
+    _check_rotary(tp, machine)
+    mcodes = dict(DEFAULT_MCODES)
+    for key, lines in (opts.mcodes or {}).items():
+        k = key.upper()
+        mcodes[k] = (lines,) if isinstance(lines, str) else tuple(lines)
+    moves = _expand(tp, opts, opts.rapid == "ptp")
+    target, aux = _targets(moves, machine, opts.orientation)
+    d = opts.decimals
+    tgt_txt = _format_frames(target, d)
+    aux_txt = _format_frames(aux, d) if (moves.kind == 2).any() else None
+    name = opts.name
+    src: list[str] = []
+    lmap: list[int] = []
+    dat_decls: list[str] = []
+
+    def out(text: str, gline: int = 0) -> None:
+        src.append(text)
+        lmap.append(gline)
+
+    out("&ACCESS RVP")
+    out("&REL 1")
+    out(f"DEF {name}( )")
+    out(f";* made by postproc {__version__} from the G-code {krl_comment(opts.source_name)} "
+        f"({opts.source_lines} lines, dialect {tp.dialect})")
+    out(f";* arcs {opts.arcs}" + (" (CIRC pieces of at most 180 deg)" if opts.arcs == "circ" else f" (chord {opts.chord_mm:g} mm)")
+        + f", rapid {opts.rapid}" + (f" at {opts.rapid_speed:g} m/s" if opts.rapid == "lin" else "")
+        + f", points {opts.points}, machine {krl_comment(machine.name)}")
+    out(";FOLD INI")
+    out("  BAS (#INITMOV,0 )")
+    out(";ENDFOLD (INI)")
+    out(f"$BASE = {_frame_text(base_xyzabc)}")
+    tool_now = _tool_with_length(tool_xyzabc, tp.tool_length[0] if (tool_lengths and len(tp)) else np.zeros(3))
+    out(f"$TOOL = {_frame_text(tool_now)}")
+    out("$ORI_TYPE = #VAR")
+    out("$CIRC_TYPE = #BASE")
+    apo = opts.apo_mm
+    out(f"$APO.CDIS = {_num(apo, 3)}")
+    exact = False
+    home = "{" + ", ".join(f"A{i + 1} {_num(v, 3)}" for i, v in enumerate(home_deg)) + "}"
+    out(f"PTP {home}")
+    events = sorted(tp.events, key=lambda e: e.index)
+    ev_pos = 0
+    vel_now = None
+    point_no = 0
+    src_index = moves.source
+    # the KRL motions of G-code motion i are [first[i], first[i+1])
+    counts = np.bincount(src_index, minlength=len(tp)) if len(tp) else np.zeros(0, np.int64)
+    first_move = np.concatenate([[0], np.cumsum(counts)]) if len(tp) else np.zeros(1, np.int64)
+    glines = tp.line
+    kinds = moves.kind
+    speeds = moves.speed
+    approached = False
+
+    def point(text_index: int, txt: list[str]) -> str:
+        nonlocal point_no
+        if opts.points == "inline":
+            return txt[text_index]
+        point_no += 1
+        pname = f"XP{point_no}"
+        dat_decls.append(f"DECL E6POS {pname}={txt[text_index][:-1]},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}")
+        return pname
+
+    def handle_event(ev) -> None:
+        nonlocal apo, exact, tool_now, vel_now
+        gl = ev.line
+        kind = ev.kind
+        if kind == "comment":
+            text = krl_comment(ev.text)
+            if text:
+                out(f"; {text}", gl)
+        elif kind == "message":
+            out(f"; {ev.data.upper()}: {krl_comment(ev.text)}", gl)
+        elif kind in ("spindle", "coolant", "stop", "output", "mcode"):
+            if kind == "spindle":
+                key = {"cw": "M3", "ccw": "M4", "off": "M5"}[ev.data]
+            elif kind == "coolant":
+                key = {"mist": "M7", "flood": "M8", "off": "M9"}[ev.data]
+            elif kind == "stop":
+                key = ev.data
+            elif kind == "output":
+                key = f"M{int(ev.value)}"
+            else:
+                key = f"M{int(ev.value)}"
+            values = {"S": None, "T": None, "text": ev.text}
+            if kind == "output":
+                code, p, q, e, l_ = ev.data
+                values.update({"P": p, "Q": q, "E": e, "L": l_})
+            if kind == "mcode":
+                values.update({k.upper(): v for k, v in ev.data[1].items()})
+            if kind == "spindle":
+                values["S"] = ev.value
+            lines = mcodes.get(key)
+            if lines is None:
+                extra = " ".join(f"{k.upper()}{v:g}" for k, v in (ev.data[1].items() if kind == "mcode" else ()))
+                out(f"; {key}{(' ' + extra) if extra else ''} (no KRL mapping given)", gl)
+            else:
+                for template in lines:
+                    out(_format_mline(template, values), gl)
+        elif kind == "speed":
+            for template in mcodes.get("S", ()):
+                out(_format_mline(template, {"S": ev.value}), gl)
+        elif kind == "tool_change":
+            for template in mcodes.get("M6", ()):
+                out(_format_mline(template, {"T": ev.value}), gl)
+        elif kind == "tool_offset":
+            if tool_lengths:
+                new = _tool_with_length(tool_xyzabc, np.asarray(ev.data))
+                if not np.allclose(new, tool_now):
+                    tool_now = new
+                    out(f"$TOOL = {_frame_text(tool_now)}", gl)
+        elif kind == "dwell":
+            out(f"WAIT SEC {_num(ev.value, 3)}", gl)
+        elif kind == "path":
+            mode, p = ev.data
+            if mode == "G64":
+                exact = False
+                new_apo = opts.apo_mm if p is None or p <= 0 else p
+                if abs(new_apo - apo) > 1e-12:
+                    apo = new_apo
+                    out(f"$APO.CDIS = {_num(apo, 3)}", gl)
+            else:
+                exact = True
+        elif kind == "end":
+            out(f"; {ev.text} end of program", gl)
+
+    for i in range(len(tp)):
+        while ev_pos < len(events) and events[ev_pos].index <= i:
+            handle_event(events[ev_pos])
+            ev_pos += 1
+        gl = int(glines[i])
+        for j in range(int(first_move[i]), int(first_move[i + 1])):
+            kind = int(kinds[j])
+            if not approached:
+                out(f"PTP {point(j, tgt_txt)}", gl)  # the approach from home
+                approached = True
+                continue
+            if kind == 0:
+                out(f"PTP {point(j, tgt_txt)} C_PTP", gl)
+                continue
+            v = speeds[j]
+            if math.isfinite(v) and v > 0:
+                v = min(v, opts.max_speed)
+                vt = _num(v, 6)
+                if vt != vel_now:
+                    out(f"$VEL.CP = {vt}", gl)
+                    vel_now = vt
+            approx = "" if exact else " C_DIS"
+            if kind == 2:
+                aux_ref = point(j, aux_txt)
+                out(f"CIRC {aux_ref}, {point(j, tgt_txt)}{approx}", gl)
+            else:
+                out(f"LIN {point(j, tgt_txt)}{approx}", gl)
+    while ev_pos < len(events):
+        handle_event(events[ev_pos])
+        ev_pos += 1
+    out(f"PTP {home}")
+    out("END")
+    src_text = "\n".join(src) + "\n"
+    dat_text = None
+    if opts.points == "dat":
+        dat_text = "\n".join(["&ACCESS RVP", "&REL 1", f"DEFDAT  {name}", *dat_decls, "ENDDAT"]) + "\n"
+    return Generated(src_text, dat_text, tuple(lmap))
+
+
+def _check_rotary(tp: GcodeToolpath, machine: Machine) -> None:
+    words = set(machine.words)
+    moved = [w for k, w in enumerate("abc") if w not in words and len(tp) and np.any(tp.end[:, 3 + k] != 0.0)]
+    if moved and not machine.tool_vector:
+        k = "abc".index(moved[0])
+        row = int(np.flatnonzero(tp.end[:, 3 + k] != 0.0)[0])
+        raise InputError(
+            f"{tp.path}:{int(tp.line[row])}: the program turns the rotary axis {moved[0].upper()}: "
+            "give a machine definition (machine=FILE.toml, docs/gcode.md) that says what it turns"
+        )
+
+
+def _tool_with_length(tool_xyzabc, tlo: np.ndarray) -> np.ndarray:
+    """The TCP moved along the tool's working direction (its X axis) by the tool length
+    offset (the Z offset of G43 H); the tool table's X and Y offsets (lathe tools) are not used."""
+    tool = np.asarray(tool_xyzabc, dtype=float)
+    if not np.any(tlo[2:3]):
+        return tool
+    T = pose_from_xyzabc(tool)
+    # CNC: the length is from the spindle gauge line to the tip; KUKA TOOL: +X out of the tool.
+    shift = np.array([tlo[2], 0.0, 0.0])
+    T2 = T.copy()
+    T2[:3, 3] = T[:3, 3] + T[:3, :3] @ shift
+    return xyzabc_from_pose(T2)
+
+
+def _num(v: float, decimals: int) -> str:
+    text = f"{float(v):.{decimals}f}".rstrip("0").rstrip(".") if decimals > 0 else f"{float(v):.0f}"
+    if text in ("-0", ""):
+        text = "0"
+    return text
+
+
+def _frame_text(v) -> str:
+    v = np.asarray(v, dtype=float)
+    return "{" + ", ".join(f"{k} {_num(x, 4)}" for k, x in zip("XYZABC", v)) + "}"
+
+
+def _format_frames(values: np.ndarray, decimals: int) -> list[str]:
+    """``{X .., Y .., Z .., A .., B .., C ..}`` per row (vectorized number formatting)."""
+    if values.shape[0] == 0:
+        return []
+    v = np.round(values, decimals)
+    v = np.where(v == 0.0, 0.0, v)  # no -0.000
+    fmt = f"{{:.{decimals}f}}"
+    flat = [fmt.format(x) for x in v.ravel().tolist()]
+    it = iter(flat)
+    return [f"{{X {x}, Y {y}, Z {z}, A {a}, B {b}, C {c}}}" for x, y, z, a, b, c in zip(it, it, it, it, it, it)]
+
+
+__all__ = ["DEFAULT_MCODES", "Generated", "KrlOptions", "generate", "krl_comment", "krl_name"]

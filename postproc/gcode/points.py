@@ -1,0 +1,61 @@
+"""``postproc parse FILE.nc --points out.csv``: the interpreted toolpath as CSV.
+
+One row per motion end point: ``line, motion, x, y, z, rot_a, rot_b, rot_c, feed, cx, cy,
+cz, dir``. x, y, z in mm (machine coordinates of the tool tip: the program's coordinates
+plus the active work and G92 offsets), the machine's rotary axes in degrees (``rot_`` so
+they are not taken for KUKA's A, B, C), feed in mm/min (empty for G0). Arcs also give the
+centre (cx, cy, cz; the coordinate along the arc's axis is the start's) and ``dir``, the
+signed number of turns as LinuxCNC's ARC_FEED has it (+1 counter-clockwise, -1 clockwise
+about the plane's normal, ±n for P n). ``motion`` is G0, G1, G2 or G3, with the plane
+after it for arcs outside XY ("G2 G18"). Numbers have 6 decimals.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from postproc.gcode.toolpath import GcodeToolpath
+
+COLUMNS = ("line", "motion", "x", "y", "z", "rot_a", "rot_b", "rot_c", "feed", "cx", "cy", "cz", "dir")
+
+
+def _fmt(values: np.ndarray) -> list[str]:
+    v = np.round(values, 6)
+    v = np.where(v == 0.0, 0.0, v)
+    return ["" if not np.isfinite(x) else f"{x:.6f}" for x in v.tolist()]
+
+
+def points_csv(tp: GcodeToolpath) -> str:
+    """The CSV text of a toolpath."""
+    n = len(tp)
+    names = np.array(["G0", "G1", "G2", "G3"])[tp.motion.astype(np.int64)] if n else np.array([], dtype=str)
+    arc = tp.turns != 0
+    plane_suffix = np.array(["", " G18", " G19"])[tp.plane.astype(np.int64)] if n else np.array([], dtype=str)
+    motion = [m + (p if a else "") for m, p, a in zip(names.tolist(), plane_suffix.tolist(), arc.tolist())]
+    cols = [_fmt(tp.end[:, k]) for k in range(6)]
+    feed = _fmt(tp.feed)
+    centre = [_fmt(tp.centre[:, k]) for k in range(3)]
+    direction = [str(int(t)) if t else "" for t in tp.turns.tolist()]
+    lines = [",".join(COLUMNS)]
+    lines.extend(
+        ",".join(row)
+        for row in zip(map(str, tp.line.tolist()), motion, *cols, feed, *centre, direction)
+    )
+    return "\n".join(lines) + "\n"
+
+
+def write_points_csv(path_in, path_out, machine=None, **gcode_options) -> GcodeToolpath:
+    """Interpret ``path_in`` and write its points to ``path_out`` (atomically); returns the toolpath.
+
+    Raises InputError (file:line:col) for a program that cannot be interpreted."""
+    from postproc.gcode.convert import interpret_file
+    from postproc.pipeline import write_atomically
+
+    tp = interpret_file(path_in, machine=machine, **gcode_options)
+    write_atomically({Path(path_out): points_csv(tp).encode("ascii")})
+    return tp
+
+
+__all__ = ["COLUMNS", "points_csv", "write_points_csv"]
