@@ -21,7 +21,9 @@ class TimingStatus(enum.Enum):
     """``OK``: every motion keeps its programmed speed and the trajectory passed verification.
     ``LIMITED``: verified, but some CP motions cannot hold the programmed ``$VEL.CP``
     (``TimingResult.limited`` / ``limited_lines``). ``FAILED``: no verified trajectory
-    (``TimingResult.message`` says why); times are NaN from the failing segment on."""
+    (``TimingResult.message`` says why): when a segment could not be planned the times and the
+    cycle time are NaN and the trajectory is empty; when the verification failed they are those
+    of the trajectory that failed it."""
 
     OK = "ok"
     LIMITED = "limited"

@@ -57,7 +57,7 @@ class _Run:
     profile: toppra_adapter.Profile | None = None
     knots_count: int = 0
     dense_count: int = 0
-    fallback_lines: tuple[int, ...] = ()
+    fallback_lines: tuple[int, ...] = ()  # global indices of points whose motion stayed joint-interpolated
 
     def cap_at(self, s: np.ndarray) -> np.ndarray:
         if self.knot_cap.size == 0:
@@ -233,7 +233,7 @@ def time_parameterize(
                            grid_per_knot, min_intervals)
         knots_total += run.knots_count
         dense_total += run.dense_count
-        fallback_lines += list(run.fallback_lines)
+        fallback_lines += [int(L[i]) for i in run.fallback_lines]
         clock["prepare"] += _time.perf_counter() - t0
         if run.spline is None:  # the run does not move
             zero = planner.plan(Q[a], Q[a])
@@ -246,9 +246,6 @@ def time_parameterize(
             return failed(f"lines {int(L[a + 1])}-{int(L[b])}: {msg}")
         runs[len(segments)] = run
         segments.append(_segment(run))
-        ach, lim = _achievable(run, V, tcp_margin)
-        achievable[a + 1 : b + 1] = ach
-        limited[a + 1 : b + 1] = lim
 
     # verify, re-plan runs with samples over half the tolerance, verify again
     replans = 0
@@ -283,6 +280,10 @@ def time_parameterize(
         found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
         clock["verify"] += _time.perf_counter() - t1
     ver = found.verification
+    for run in runs.values():  # on the final grids
+        ach, lim = _achievable(run, V, tcp_margin)
+        achievable[run.first + 1 : run.last + 1] = ach
+        limited[run.first + 1 : run.last + 1] = lim
 
     # per-point times and profile speeds
     times = np.zeros(N)
@@ -376,7 +377,7 @@ def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_
     u = pathmod.chord_parameter(dense.q, dense.p)
     m = b - a + 1
     pos_orig = np.flatnonzero(dense.original)
-    fallback_lines = tuple(int(x) for x in (a + dense.fallback))
+    fallback_lines = tuple(int(x) for x in (a + dense.fallback))  # global point indices
     total = float(u[-1])
     n = Q.shape[1]
     if not total > 1e-9:

@@ -86,3 +86,16 @@ def test_vel_scale_slows_joint_limited_motion():
     assert half.verification.joint_vel_ratio.max() <= 1.005
     # halving velocities and quartering accelerations doubles a joint-limited motion's time
     assert half.cycle_time_s == pytest.approx(2 * full.cycle_time_s, rel=0.03)
+
+
+def test_a_lin_through_the_singularity_falls_back_to_joint_interpolation_and_says_so():
+    r = robot()
+    qm = np.deg2rad([0, -60, 100, 0, 1e-4, 0])
+    Tm = r.fk(qm) @ TOOL
+    poses = np.repeat(Tm[None], 2, axis=0)
+    poses[0, 2, 3] -= 150.0
+    poses[1, 2, 3] += 150.0
+    q = joints_along(r, poses, qm)  # A4 and A6 differ by 180°: the wrist flips on the way
+    res = time_parameterize(r, q, **cp_args(q, poses[:, :3, 3], 0.2, lines=np.array([7, 8])))
+    assert res.verification.passed
+    assert "joint interpolation where IK could not follow the line (lines 8)" in res.message
