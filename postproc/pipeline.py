@@ -10,6 +10,7 @@ passed, so after any error no output file exists.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from dataclasses import asdict, dataclass, field
@@ -27,7 +28,7 @@ from postproc.kinematics import Robot, load_robot
 from postproc.krl import Program, emit_bytes, parse_file
 from postproc.krl.ir import Verbatim
 from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, xyzabc_from_pose
-from postproc.toolpath import FLAG_COMPENSATION, FLAG_STATUS, Toolpath
+from postproc.toolpath import FLAG_COMPENSATION, FLAG_STATUS, FLAG_TIMING, Toolpath
 from postproc.verify import VerifySettings, verify
 from postproc.write_krl import KRL_NAME_MAX, emit_edits
 
@@ -44,6 +45,9 @@ class Settings:
     sample_deg: float = 1.0
     flip_deg: float = 30.0
     strict: bool = False
+    timing: bool = True
+    vel_scale: float = 1.0
+    acc_scale: float = 1.0
 
     def check_settings(self) -> CheckSettings:
         return CheckSettings(self.wrist_deg, self.shoulder_mm, self.elbow_deg, self.margin_deg, self.sample_mm, self.sample_deg, self.flip_deg)
@@ -71,6 +75,7 @@ class ConvertResult:
     texts: dict[str, bytes] = field(default_factory=dict)
     correction_mm: np.ndarray | None = None  # (N,) TCP correction per motion, with a calibration
     calibration: str | None = None
+    timing: object | None = None  # postproc.timing.TimingResult when the timing stage ran
 
     def settings_dict(self) -> dict:
         return asdict(self.settings)
@@ -290,6 +295,7 @@ def convert(
     max_bytes: int | None = None,
     progress=None,
     calibration=None,
+    trajectory: str | Path | None = None,
 ) -> ConvertResult:
     """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
     ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
@@ -300,6 +306,7 @@ def convert(
         programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
         settings=settings, write=write, force=force, source_path=str(program_path),
         max_lines=max_lines, max_bytes=max_bytes, progress=progress, calibration=calibration,
+        trajectory=trajectory,
     )
 
 
@@ -322,6 +329,8 @@ def convert_programs(
     progress=None,
     calibration=None,
     max_correction_mm: float = 5.0,
+    trajectory: str | Path | None = None,
+    trajectory_rate_hz: float = 250.0,
 ) -> ConvertResult:
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
@@ -350,6 +359,12 @@ def convert_programs(
     checked = check(robot_model, toolpath, configuration, settings.check_settings())
     step("check")
     problems = list(checked.problems) + pre_problems + _name_problems(programs)
+    timing = None
+    vel_overrides: list[tuple[int, int, float, float]] = []
+    if settings.timing and len(toolpath) > 1 and not any(p.error for p in problems):
+        timing, timing_problems, vel_overrides = _time(robot_model, toolpath, configuration, settings)
+        problems += timing_problems
+    step("time")
     src_path = source_path or programs[0].path
     protected = [Path(p).resolve() for p in (input_paths if input_paths is not None else [p.path for p in programs])]
     outputs: list[Path] = []
@@ -368,8 +383,10 @@ def convert_programs(
             _header(robot_model, toolpath, settings, calib), new_targets,
         )
         problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
-        for target, prog, edits in zip(outputs, programs, emitted.edits):
-            texts[str(target)] = emit_bytes(prog, list(edits))
+        all_edits = [list(e) for e in emitted.edits]
+        all_edits[0] += vel_cp_edits(programs[0], toolpath, vel_overrides)
+        for target, prog, edits in zip(outputs, programs, all_edits):
+            texts[str(target)] = emit_bytes(prog, edits)
         step("emit")
         if not any(p.error for p in problems):
             problems += verify(
@@ -396,6 +413,7 @@ def convert_programs(
         __version__, str(src_path), robot_model, toolpath, configuration, checked, tuple(problems), settings,
         status, code, tuple(str(p) for p in outputs) if status == "written" else (), texts,
         correction_mm=compensation, calibration=str(calibration) if calibration is not None else None,
+        timing=timing,
     )
     files: dict[Path, bytes] = {}
     if status == "written":
@@ -406,8 +424,70 @@ def convert_programs(
         files[Path(report)] = report_json(result).encode()
     step("verify")
     write_atomically(files)
+    if trajectory is not None and status == "written" and timing is not None:
+        from postproc.commands.time import write_trajectory
+
+        write_trajectory(timing, Path(trajectory), trajectory_rate_hz, force)
     step("write")
     return result
+
+
+def _time(robot: Robot, toolpath: Toolpath, configuration: Configuration, settings: Settings):
+    """The timing stage; its findings, and the motions whose programmed speed cannot be held
+    as (first index, last index, achievable m/s, programmed m/s) runs."""
+    from postproc.timing import TimingStatus, time_parameterize
+    from postproc.timing.inputs import timing_inputs
+
+    problems: list[Problem] = []
+    result = time_parameterize(
+        robot, configuration.joints, vel_scale=settings.vel_scale, acc_scale=settings.acc_scale,
+        **timing_inputs(robot, toolpath, configuration),
+    )
+    if result.status is TimingStatus.FAILED:
+        problems.append(Problem(0, FLAG_TIMING, f"time parameterization failed: {result.message}", False))
+        return result, problems, []
+    limited = np.asarray(result.limited, dtype=bool) & toolpath.continuous
+    overrides: list[tuple[int, int, float, float]] = []
+    idx = np.flatnonzero(limited)
+    if idx.size:
+        # runs of consecutive limited motions with the same programmed speed share one override
+        cuts = np.flatnonzero((np.diff(idx) != 1) | (np.diff(toolpath.vel_cp[idx]) != 0)) + 1
+        for run in np.split(idx, cuts):
+            v = float(np.nanmin(result.achievable_vel_cp[run]))
+            v = math.floor(v * 1e4) / 1e4  # written with 4 decimals, never above what the joints allow
+            programmed = float(toolpath.vel_cp[run[0]])
+            if not (0.0 < v < programmed):
+                continue
+            overrides.append((int(run[0]), int(run[-1]), v, programmed))
+            problems.append(Problem(int(toolpath.line[run[0]]), FLAG_TIMING,
+                                    f"$VEL.CP {programmed:g} m/s cannot be held (joint speed or acceleration limits): "
+                                    f"{v:g} m/s written for lines {int(toolpath.line[run[0]])}-{int(toolpath.line[run[-1]])}",
+                                    False))
+    return result, problems, overrides
+
+
+def vel_cp_edits(program: Program, toolpath: Toolpath, overrides) -> list:
+    """``$VEL.CP = v`` before each limited run of motions and the programmed value after it."""
+    from postproc.krl.emit import Edit
+
+    text = program.text
+    eol = "\r\n" if "\r\n" in text[:10000] else "\n"
+    starts = None
+    edits = []
+    for first, last, v, programmed in overrides:
+        if starts is None:
+            from postproc.krl.source import line_starts
+
+            starts = line_starts(text)
+        a = starts[int(toolpath.line[first]) - 1]
+        line_text = text[a : text.find("\n", a) if text.find("\n", a) >= 0 else len(text)]
+        indent = line_text[: len(line_text) - len(line_text.lstrip(" \t"))]
+        edits.append(Edit(a, a, f"{indent}$VEL.CP = {v:.4f} ; postproc: {programmed:g} m/s cannot be held here{eol}"))
+        last_line = int(toolpath.line[last])
+        b = starts[last_line] if last_line < len(starts) else len(text)
+        tail = "" if last_line < len(starts) else eol
+        edits.append(Edit(b, b, f"{tail}{indent}$VEL.CP = {programmed:g} ; postproc: programmed speed again{eol if last_line < len(starts) else ''}"))
+    return edits
 
 
 def _split(programs, outputs, texts, max_lines, max_bytes, force, protected):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 
-STAGES = ("parse", "extract", "configure", "check", "emit", "verify", "write")
+STAGES = ("parse", "extract", "configure", "check", "time", "emit", "verify", "write")
 
 
 def stage_bar(name: str, enabled: bool) -> Callable[[str], None] | None:

@@ -38,6 +38,7 @@ def build_report(result) -> dict:
     joints_deg = np.round(np.degrees(cfg.joints), 6)
     motions = []
     flags = chk.flags
+    timing = result.timing
     for i in range(len(tp)):
         motions.append(
             {
@@ -63,6 +64,10 @@ def build_report(result) -> dict:
         )
         if result.correction_mm is not None:
             motions[-1]["correction_mm"] = _r(result.correction_mm[i])
+        if timing is not None:
+            motions[-1]["time_s"] = _r(timing.time_s[i])
+            motions[-1]["achievable_vel_cp"] = _r(timing.achievable_vel_cp[i])
+            motions[-1]["limited"] = bool(timing.limited[i])
     counts: dict[str, int] = {}
     for i in range(16):
         bit = 1 << i
@@ -96,6 +101,13 @@ def build_report(result) -> dict:
                 "elbow_deg": _r(np.nanmin(chk.elbow_deg)) if len(tp) and np.isfinite(chk.elbow_deg).any() else None,
                 "limit_deg": _r(np.nanmin(chk.limit_margin_deg)) if len(tp) and np.isfinite(chk.limit_margin_deg).any() else None,
             },
+        },
+        "timing": None if timing is None else {
+            "status": timing.status.value,
+            "message": timing.message,
+            "cycle_time_s": _r(timing.cycle_time_s),
+            "limited_lines": sorted({int(tp.line[i]) for i in np.flatnonzero(timing.limited)}),
+            "verified": bool(timing.verification.passed),
         },
         "problems": problems,
         "motions": motions,

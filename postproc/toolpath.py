@@ -30,6 +30,7 @@ FLAG_ELBOW = 1 << 4
 FLAG_FLIP = 1 << 5
 FLAG_STATUS = 1 << 6  # the program's S/T cannot be met
 FLAG_COMPENSATION = 1 << 7  # the point cannot be compensated
+FLAG_TIMING = 1 << 9  # the programmed speed cannot be held (a warning) or timing failed
 FLAG_NAMES = {
     FLAG_UNREACHABLE: "unreachable",
     FLAG_JOINT_LIMIT: "joint_limit",
@@ -39,6 +40,7 @@ FLAG_NAMES = {
     FLAG_FLIP: "flip",
     FLAG_STATUS: "status_turn",
     FLAG_COMPENSATION: "compensation",
+    FLAG_TIMING: "speed",
 }
 ERROR_FLAGS = FLAG_UNREACHABLE | FLAG_JOINT_LIMIT | FLAG_FLIP | FLAG_STATUS | FLAG_COMPENSATION
 WARNING_FLAGS = FLAG_WRIST | FLAG_SHOULDER | FLAG_ELBOW

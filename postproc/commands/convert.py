@@ -40,6 +40,9 @@ def add_common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--elbow", dest="elbow_deg", type=float, metavar="DEG", help="elbow singularity: angle from the stretched arm (default 2°)")
     p.add_argument("--sample-mm", dest="sample_mm", type=float, metavar="MM", help="sampling step along motions (default 5 mm)")
     p.add_argument("--sample-deg", dest="sample_deg", type=float, metavar="DEG", help="sampling step of the orientation (default 1°)")
+    p.add_argument("--no-timing", action="store_true", help="skip the time parameterization (cycle time, speeds the robot can hold)")
+    p.add_argument("--vel-scale", type=float, default=1.0, metavar="F", help="scale of the joint velocity limits for timing (default 1)")
+    p.add_argument("--acc-scale", type=float, default=1.0, metavar="F", help="scale of the joint acceleration limits for timing (default 1)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
 
 
@@ -51,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-lines", type=int, metavar="N", help="split into a main program calling parts of at most N lines (KRC4: 1400, KRC2: 2500)")
     p.add_argument("--max-bytes", type=int, metavar="N", help="split into parts of at most N bytes")
     p.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="convert several programs in N parallel processes")
+    p.add_argument("--trajectory", metavar="TRAJ.csv", help="write the timed joint trajectory at 250 Hz (docs/timing.md)")
     p.set_defaults(func=run)
 
 
@@ -69,7 +73,7 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         "config": args.config or cell.get("config"),
         "calibration": args.calibration or cell.get("calibration"),
         "report": args.report or (cell.get("report") if write else None),
-        "settings": Settings(**checks, strict=strict),
+        "settings": Settings(**checks, strict=strict, timing=not args.no_timing, vel_scale=args.vel_scale, acc_scale=args.acc_scale),
         "write": write,
     }
     if write:
@@ -77,6 +81,7 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         opts["force"] = args.force
         opts["max_lines"] = args.max_lines if args.max_lines is not None else cell.get("max_lines")
         opts["max_bytes"] = args.max_bytes if args.max_bytes is not None else cell.get("max_bytes")
+        opts["trajectory"] = args.trajectory
     return opts
 
 
@@ -178,7 +183,10 @@ def write_html_report(result, args) -> None:
 def _summary_line(result) -> None:
     n = len(result.toolpath)
     if result.status == "written":
-        print(f"{result.program_path}: {n} motions, {len(result.warnings)} warnings; wrote {', '.join(result.outputs)}")
+        timing = ""
+        if result.timing is not None and result.timing.status.value != "failed":
+            timing = f", cycle time {result.timing.cycle_time_s:.3f} s"
+        print(f"{result.program_path}: {n} motions{timing}, {len(result.warnings)} warnings; wrote {', '.join(result.outputs)}")
     else:
         print(f"{result.program_path}: refused: {len(result.errors)} errors, {len(result.warnings)} warnings; nothing written", file=sys.stderr)
 

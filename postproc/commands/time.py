@@ -22,6 +22,7 @@ from postproc.errors import EXIT_FINDINGS, EXIT_OK, InputError
 from postproc.kinematics import pose_from_xyzabc
 from postproc.krl.ir import MOTION_KINDS
 from postproc.timing import TimingStatus, time_parameterize
+from postproc.timing.inputs import timing_inputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,33 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="write over an existing trajectory file")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)
-
-
-def timing_inputs(robot, toolpath, configuration) -> dict:
-    """Keyword arguments of :func:`postproc.timing.time_parameterize` from the pipeline's data."""
-    n = len(toolpath)
-    tools = np.array([pose_from_xyzabc(f.as_array())[:3, 3] for f in toolpath.tools]).reshape(-1, 3)
-    tool_t = tools[toolpath.tool_id] if n else np.zeros((0, 3))
-    F = toolpath.flange2robot
-    tcp = F[:, :3, 3] + np.einsum("nij,nj->ni", F[:, :3, :3], tool_t)
-    kinds = np.asarray(MOTION_KINDS, dtype=object)[toolpath.kind.astype(np.int64)] if n else np.zeros(0, object)
-    cartesian = toolpath.continuous & (kinds != "SPL")
-    aux = np.full((n, 3), np.nan)
-    has_aux = np.isfinite(toolpath.aux).all(axis=1) & toolpath.continuous
-    if has_aux.any():
-        bases = np.array([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
-        B = bases[toolpath.base_id[has_aux]]
-        A = pose_from_xyzabc(toolpath.aux[has_aux])
-        aux[has_aux] = (B @ A)[:, :3, 3]
-    return {
-        "tcp_positions": tcp,
-        "vel_cp": toolpath.vel_cp,
-        "continuous": toolpath.continuous,
-        "lines": toolpath.line,
-        "tool_offsets": tool_t,
-        "cartesian": cartesian,
-        "aux_positions": aux,
-    }
 
 
 def write_trajectory(result, path: Path, rate: float, force: bool) -> int:

@@ -236,7 +236,7 @@ class Interpreter:
         self.ij_absolute = False
         self.plane = 0
         self.feed_mode = 94
-        self.feed = 0.0  # mm/min (G94), 1/min (G93), mm/rev (G95)
+        self.feed = 0.0  # the F number as written: units/min (G94), 1/min (G93), units/rev (G95)
         self.speed = 0.0
         self.motion = 800  # G80: no motion mode until the program sets one
         self.cs = 0
@@ -248,7 +248,7 @@ class Interpreter:
         self.current_tool = 0
         self.selected_tool = -1
         self.spindle = "off"
-        self.retract_r_plane = False
+        self.retract_r_plane = True  # G99: LinuxCNC starts with the R plane
         self.cycle = {"r": 0.0, "cc": 0.0, "p": 0.0, "q": 0.0, "il": 0.0, "il_flag": False}
         self.numbered: dict[int, float] = {}
         self.globals: dict[str, float] = {}
@@ -379,7 +379,7 @@ class Interpreter:
             "_coord_system": float((540, 550, 560, 570, 580, 590, 591, 592, 593)[self.cs]),
             "_tool_offset": 1.0 if self.tlo.any() else 0.0, "_retract_r_plane": 1.0 if self.retract_r_plane else 0.0,
             "_retract_old_z": 0.0 if self.retract_r_plane else 1.0, "_spindle_on": 0.0 if self.spindle == "off" else 1.0,
-            "_spindle_cw": 1.0 if self.spindle == "cw" else 0.0, "_feed": self.feed / (self.scale if self.feed_mode != 93 else 1.0),
+            "_spindle_cw": 1.0 if self.spindle == "cw" else 0.0, "_feed": self.feed,
             "_rpm": self.speed, "_current_tool": float(self.current_tool), "_selected_tool": float(self.selected_tool),
             "_current_pocket": float(self.current_tool), "_selected_pocket": float(self.selected_tool),
             "_value": self.globals.get("_value", 0.0), "_value_returned": self.value_returned,
@@ -655,12 +655,15 @@ class Interpreter:
         if block.checksum is not None and not block.checksum_ok:
             raise GcodeError(f"checksum *{block.checksum} does not match the line", 1)
         w = self._read(block)
-        for s in block.settings:  # parameters are set after the line's words are read
-            value = self._eval(s.value)
-            if isinstance(s.target, NamedParam):
-                self._set_named(s.target.name, value)
-            else:
-                self._set_number(param_index(self._eval(s.target.index)), value)
+        if block.settings:  # set after the line is read: every value sees the old parameters
+            targets = [(st.target, self._eval(st.value),
+                        None if isinstance(st.target, NamedParam) else param_index(self._eval(st.target.index)))
+                       for st in block.settings]
+            for target, value, index in targets:
+                if index is None:
+                    self._set_named(target.name, value)
+                else:
+                    self._set_number(index, value)
         self._execute(block, w)
 
     def _modal_groups(self, w: _Words) -> dict:
@@ -700,7 +703,7 @@ class Interpreter:
             f = w.vals["f"]
             if f < 0:
                 raise GcodeError("negative F word", w.cols["f"])
-            self.feed = f if self.feed_mode == 93 else f * self.scale
+            self.feed = f  # LinuxCNC keeps the number when the units change
         if w.has("s"):
             s = w.vals["s"]
             if s < 0:
@@ -1084,9 +1087,9 @@ class Interpreter:
 
     def _feed_mm_min(self, length: float) -> float:
         if self.feed_mode == 94:
-            return self.feed
+            return self.feed * self.scale
         if self.feed_mode == 95:
-            return self.feed * self.speed
+            return self.feed * self.scale * self.speed
         return self.feed * length  # inverse time: the whole move in 1/F minutes
 
     def _motion(self, line: int, code: int, w: _Words, g53: bool, col: int) -> None:
@@ -1193,6 +1196,8 @@ class Interpreter:
         origin = self.origin
         cc_word = w.vals[an] * s if w.has(an) else self.cycle["cc"]
         current_cc = self.pos[n] - origin[n]  # program coordinates (mm)
+        if self.motion != code:
+            self.cycle["il_flag"] = False  # another cycle: its initial level is where the tool is now
         if self.cycle["il_flag"]:
             old_cc = self.cycle["il"]
         else:
@@ -1349,8 +1354,7 @@ class Interpreter:
                 problems.append((row, "g", f"F word missing with inverse time {_gname(int(filled[row]))} move"))
             feed_rows = f_col
         else:
-            f_mm = f_col * (1.0 if feed_mode == 93 else s)
-            feed_rows = _ffill_float(f_mm, self.feed)
+            feed_rows = _ffill_float(f_col, self.feed)
             feeding = moves & np.isin(filled, (10, 20, 30))
             if feed_mode == 94:
                 zero = feeding & (feed_rows == 0.0)
@@ -1458,9 +1462,9 @@ class Interpreter:
             if feed_mode == 93:
                 feed = f_col[mv] * length
             else:
-                feed = feed_rows[mv] * self.speed
+                feed = feed_rows[mv] * (s * self.speed)
         else:
-            feed = feed_rows[mv].copy()
+            feed = feed_rows[mv] * s
         feed[kinds == 0] = np.nan
         self.buf.add_chunk({"line": lines if all_move else lines[mv], "motion": kinds, "end": ends,
                             "centre": centre if arc_m.size else None, "turns": turns if arc_m.size else None,
@@ -1659,8 +1663,16 @@ def _context(program: GProgram) -> _Context:
         raise error(index, f"o{name} {cmd} is not closed: o{name} {closer} is missing")
     for index, item in enumerate(items):
         if type(item) is Block and item.ostatement is not None and item.ostatement.command in ("break", "continue"):
+            st = item.ostatement
             if index not in control:
-                raise error(index, f"o{item.ostatement.name} {item.ostatement.command} outside a loop named o{item.ostatement.name}")
+                raise error(index, f"o{st.name} {st.command} outside a while or do loop named o{st.name}")
+            kind = control[index][1][0]
+            if kind == "repeat":
+                raise error(index, f"o{st.name} {st.command} in a repeat loop: LinuxCNC allows {st.command} only in "
+                                   "while and do loops")
+            if kind == "do" and st.command == "continue":
+                raise error(index, f"o{st.name} continue in a do ... while loop: LinuxCNC does not start the next pass "
+                                   "there (its behaviour is not defined); use a while loop")
     return _Context(program, control, subs)
 
 

@@ -237,8 +237,8 @@ class _Builder:
             elif kind == "param_setting":
                 settings.append(self._setting(child))
             elif kind == "checksum":
-                tok = child.children[0]
-                value = int(str(tok)[1:])
+                tok = child.children[1]
+                value = int(float(str(tok)))
                 fields["checksum"] = value
                 fields["checksum_ok"] = _reprap_checksum(self.source) == value
             elif kind == "o_statement":

@@ -124,13 +124,17 @@ def scan(text: str, line_scanner):
     for g, rep_idx in enumerate(first.tolist()):
         line = int(cand[rep_idx])
         rep = line_scanner(text[line_start[line] : line_end[line]])
-        if len(rep.line_starts) != 1:
-            continue
         members = cand[inverse == g]
+        if len(rep.line_starts) != 1:
+            # the representative's numbers may be what the line path declines (S 6.5):
+            # the other lines of the group get the line path too
+            declined_line[members] = True
+            continue
         k_tokens = int(tok_count[line])
         rep_tok = tok_start[tok_first[line] : tok_first[line] + k_tokens] - line_start[line]
         roles = _roles(text[line_start[line] : line_end[line]], rep, rep_tok)
         if roles is None:
+            declined_line[members] = True
             continue
         slot_of_tok, s_tok, t_tok, last_body_tok = roles
         base = tok_first[members]
@@ -146,6 +150,7 @@ def scan(text: str, line_scanner):
             vals = np.where(ok, values[t_idx], 0.0)
             ok &= vals <= ST_MAX
             target[:] = vals.astype(np.int64)
+        declined_line[members[~ok]] = True  # value-dependent declines: the line path decides
         members, base = members[ok], base[ok]
         status, turn = status[ok], turn[ok]
         if members.size == 0:

@@ -256,3 +256,26 @@ def test_too_large_for_memory_is_refused(tmp_path: Path, capsys, monkeypatch) ->
     src = copy_sample(tmp_path, "wrist_pass.src")
     code, _, err = run(["convert", str(src), "--robot", ROBOT, "-o", str(tmp_path / "o")], capsys)
     assert code == 2 and "needs about" in err and "split the program" in err
+
+
+def test_speed_the_joints_cannot_hold_is_written_down(tmp_path: Path) -> None:
+    text = (SAMPLES / "wrist_pass.src").read_text().replace("$VEL.CP = 0.1", "$VEL.CP = 2.5")
+    (tmp_path / "wrist_pass.src").write_text(text)
+    result = postproc.convert(tmp_path / "wrist_pass.src", ROBOT, outdir=tmp_path / "out",
+                              report=tmp_path / "r.json", trajectory=tmp_path / "traj.csv")
+    assert result.status == "written"
+    assert result.timing is not None and result.timing.status.value == "limited"
+    speed = [p for p in result.warnings if "cannot be held" in p.message]
+    assert speed and speed[0].line == 10
+    out = (tmp_path / "out" / "wrist_pass.src").read_text()
+    assert "$VEL.CP = 2.5 ; postproc: programmed speed again" in out
+    _, tp, _ = prepare(tmp_path / "out" / "wrist_pass.src", ROBOT)
+    achievable = result.timing.achievable_vel_cp
+    lim = np.flatnonzero(result.timing.limited)
+    # the written speed is never above what the joints allow, and the programmed speed comes back after
+    assert np.all(tp.vel_cp[lim] <= np.nanmin(achievable[lim]) + 1e-12)
+    assert tp.vel_cp[-1] == 2.5 or tp.kind[-1] == 0
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["timing"]["cycle_time_s"] > 0 and report["timing"]["limited_lines"][0] == 10
+    header = (tmp_path / "traj.csv").read_text().splitlines()[0]
+    assert header == "t,a1,a2,a3,a4,a5,a6,a1_vel,a2_vel,a3_vel,a4_vel,a5_vel,a6_vel,a1_acc,a2_acc,a3_acc,a4_acc,a5_acc,a6_acc,x,y,z,tcp_speed,line"
