@@ -1196,8 +1196,6 @@ class Interpreter:
         origin = self.origin
         cc_word = w.vals[an] * s if w.has(an) else self.cycle["cc"]
         current_cc = self.pos[n] - origin[n]  # program coordinates (mm)
-        if self.motion != code:
-            self.cycle["il_flag"] = False  # another cycle: its initial level is where the tool is now
         if self.cycle["il_flag"]:
             old_cc = self.cycle["il"]
         else:
@@ -1237,23 +1235,28 @@ class Interpreter:
             if q <= 0.0:
                 raise GcodeError("negative or zero Q value used", w.cols.get("q", col))
             self.cycle["q"] = q
-        if old_cc < r:
+        if old_cc < r:  # below the R plane: straight up to it first
             self._cycle_move(line, 0, None, None, r, a1, a2, n)
             old_cc = r
+            current_cc = old_cc
         clear = r if self.retract_r_plane else old_cc
-        rapid_delta = G83_RAPID_DELTA_INCH * INCH if not self.inch else G83_RAPID_DELTA_INCH * INCH
-        if not self.inch:
-            rapid_delta = G83_RAPID_DELTA_INCH * 25.4
-        for _ in range(repeat):
+        rapid_delta = G83_RAPID_DELTA_INCH * INCH  # 0.010 inch in either unit (LinuxCNC)
+        for k in range(repeat):
             aa += inc1
             bb += inc2
             if rinc or tinc:
                 radius = math.hypot(bb, aa) + rinc
                 theta = math.atan2(bb, aa) + tinc
                 aa, bb = radius * math.cos(theta), radius * math.sin(theta)
-            self._cycle_move(line, 0, aa, bb, old_cc, a1, a2, n)
-            if old_cc != r:
+            # LinuxCNC's CYCLE_MACRO: the first repeat travels at the current level, later ones at
+            # the clearance level
+            if k == 0 and current_cc > r:
+                self._cycle_move(line, 0, aa, bb, current_cc, a1, a2, n)
                 self._cycle_move(line, 0, aa, bb, r, a1, a2, n)
+            else:
+                self._cycle_move(line, 0, aa, bb, clear, a1, a2, n)
+                if clear > r:
+                    self._cycle_move(line, 0, aa, bb, r, a1, a2, n)
             if code == 810:
                 self._cycle_move(line, 1, aa, bb, cc, a1, a2, n)
                 self._cycle_move(line, 0, aa, bb, clear, a1, a2, n)
@@ -1280,7 +1283,6 @@ class Interpreter:
                 self._cycle_move(line, 1, aa, bb, cc, a1, a2, n)
                 self._event("dwell", line, value=self.cycle["p"], text=_gname(code))
                 self._cycle_move(line, 1, aa, bb, clear, a1, a2, n)
-            old_cc = clear
         self.cycle["r"] = r_word
         self.cycle["cc"] = cc_word
 
