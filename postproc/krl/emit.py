@@ -63,7 +63,7 @@ def apply_edits(text: str, edits: list[Edit]) -> str:
     """The text with every edit applied; edits must not overlap."""
     if not edits:
         return text
-    ordered = sorted(edits)
+    ordered = sorted(edits, key=lambda e: (e.start, e.end))
     out: list[str] = []
     pos = 0
     for e in ordered:
@@ -106,34 +106,46 @@ def row_target_edits(
     text = program.text
     rows = np.asarray(rows, dtype=np.int64)
     formatted = format_numbers(values)
+    width = values.shape[1]
+    old_values = table.values[rows]
+    changed = ~np.isnan(values) & (values != old_values)
+    st_changed = np.zeros(len(rows), dtype=bool)
+    if status is not None:
+        st_changed |= (status >= 0) & (status != table.status[rows]) & ((table.mask[rows] & MASK_S) != 0)
+    if turn is not None:
+        st_changed |= (turn >= 0) & (turn != table.turn[rows]) & ((table.mask[rows] & MASK_T) != 0)
+    todo = np.flatnonzero(changed.any(axis=1) | st_changed)
     edits: list[Edit] = []
-    for k, row in enumerate(rows.tolist()):
+    slot_of = SLOT_OF
+    for k in todo.tolist():
+        row = int(rows[k])
         start, end = int(table.start[row]), int(table.end[row])
         axis = bool(table.mask[row] & MASK_AXIS)
-        open_brace = text.index("{", start, end)
-        body_start = open_brace + 1
+        body_start = text.index("{", start, end) + 1
         body_end = text.index("}", body_start, end)
+        # one edit per row: the body with its changed numbers, every other char kept
+        pieces: list[str] = []
+        pos = body_start
         for m in _BODY_FIELD.finditer(text, body_start, body_end):
             name = m.group(1).upper()
+            new_text = None
             if name in ("S", "T"):
                 new = status if name == "S" else turn
-                bit = 1 if name == "S" else 2
                 old = int(table.status[row] if name == "S" else table.turn[row])
                 if new is not None and new[k] >= 0 and int(new[k]) != old:
-                    binary = bool(table.st_format[row] & bit)
-                    width = max(len(m.group(2)) - 3, 1)  # keep the bit count the file used
-                    edits.append(Edit(m.start(2), m.end(2), format_status(int(new[k]), binary, width)))
-                continue
-            entry = SLOT_OF.get(name)
-            if entry is None:
-                continue
-            slot, is_axis = entry
-            if is_axis is not None and is_axis != axis:
-                continue
-            new_value = values[k, slot]
-            if np.isnan(new_value) or new_value == table.values[row, slot]:
-                continue  # unchanged values keep their bytes
-            edits.append(Edit(m.start(2), m.end(2), formatted[k * values.shape[1] + slot]))
+                    binary = bool(table.st_format[row] & (1 if name == "S" else 2))
+                    new_text = format_status(int(new[k]), binary, max(len(m.group(2)) - 3, 1))
+            else:
+                entry = slot_of.get(name)
+                if entry is not None and (entry[1] is None or entry[1] == axis) and changed[k, entry[0]]:
+                    new_text = formatted[k * width + entry[0]]
+            if new_text is not None:
+                pieces.append(text[pos : m.start(2)])
+                pieces.append(new_text)
+                pos = m.end(2)
+        if pieces:
+            pieces.append(text[pos:body_end])
+            edits.append(Edit(body_start, body_end, "".join(pieces)))
     return edits
 
 
