@@ -100,8 +100,20 @@ def all_solutions(robot, toolpath: Toolpath) -> np.ndarray:
 
 def _wrapped_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Largest joint difference of a and b (..., n) modulo full turns, rad; inf where NaN."""
-    d = np.abs(np.mod(a - b + math.pi, TWO_PI) - math.pi).max(axis=-1)
+    d = a - b
+    d = np.abs(d - TWO_PI * np.rint(d / TWO_PI)).max(axis=-1)
     return np.where(np.isnan(d), np.inf, d)
+
+
+def unwrap(x: np.ndarray) -> np.ndarray:
+    """``np.unwrap`` along axis 0 (jumps larger than π become the nearest turn), faster."""
+    d = np.diff(x, axis=0)
+    d -= TWO_PI * np.rint(d / TWO_PI)
+    out = np.empty_like(x)
+    out[0] = x[0]
+    np.cumsum(d, axis=0, out=out[1:])
+    out[1:] += x[0]
+    return out
 
 
 def _track_wrist(sol: np.ndarray, chain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -157,7 +169,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     sol, used_branch = _track_wrist(sol, chain)
     finite = np.isfinite(sol).all(axis=2)  # (N, B)
     filled = np.where(np.isfinite(sol), sol, 0.0)
-    unwrapped = np.unwrap(filled, axis=0)
+    unwrapped = unwrap(filled)
     # each chain starts at the solver's value (inside the limits where possible)
     shift = (unwrapped[starts] - filled[starts])  # (C, B, n)
     unwrapped -= np.repeat(shift, ends - starts + 1, axis=0)

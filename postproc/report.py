@@ -22,7 +22,7 @@ def _r(x: float | None) -> float | None:
     x = float(x)
     if not math.isfinite(x):
         return None
-    return round(x, 6)
+    return round(x, 6) + 0.0  # no -0.0 in the report
 
 
 def _frame(frame) -> dict:
@@ -46,7 +46,7 @@ def build_report(result) -> dict:
                 "kind": MOTION_KINDS[int(tp.kind[i])],
                 "approx": APPROX_KINDS[int(tp.approx[i])] or None,
                 "target": None if tp.is_joint[i] else [_r(v) for v in tp.target[i]],
-                "joints_deg": [None if not math.isfinite(v) else float(v) for v in joints_deg[i]],
+                "joints_deg": [None if not math.isfinite(v) else float(v) + 0.0 for v in joints_deg[i]],
                 "status": int(cfg.status[i]),
                 "turn": int(cfg.turn[i]),
                 "branch": int(cfg.branch[i]),
