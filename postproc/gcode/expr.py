@@ -128,5 +128,6 @@ def param_index(value: float) -> int:
     if abs(value - index) > 1e-4:
         raise EvalError(f"parameter number {value:g} is not an integer")
     if not 1 <= index < N_PARAMETERS:
-        raise EvalError(f"parameter number #{index} is out of range (1 to {N_PARAMETERS - 1})")
+        raise EvalError(f"parameter number #{index} is out of range (1 to {N_PARAMETERS - 1})"
+                        + ("; Fanuc macro-B system variables are not supported" if index >= N_PARAMETERS else ""))
     return index

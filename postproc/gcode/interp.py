@@ -686,6 +686,14 @@ class Interpreter:
 
     def _execute(self, block: Block, w: _Words) -> None:
         line = block.line
+        if self.dialect == "fanuc" and any(code == 40 for code, _ in w.g):
+            for letter in ("x", "u"):  # Fanuc G4 X / U: the dwell in seconds, not an axis
+                if letter in w.vals:
+                    w.vals["_dwell"] = w.vals.pop(letter)
+                    w.cols.pop(letter, None)
+        if self.dialect == "marlin" and "e" in w.vals and any(code == 920 for code, _ in w.g) \
+                and not any(a in w.vals for a in AXES):
+            return  # G92 E0: resets the extruder only
         groups = self._modal_groups(w)
         mcodes = self._m_groups(w)
         g = {k: v[0] for k, v in groups.items()}
@@ -787,7 +795,7 @@ class Interpreter:
             elif code in (7, 8, 9):
                 out.setdefault("coolant", []).append((code, col))
                 continue
-            elif code in (70, 71, 72, 73):
+            elif code in (70, 71, 72, 73) and self.dialect != "marlin":
                 raise GcodeError(f"M{code} (saving and restoring the modal state) is not supported", col)
             elif code in (98, 99) and self.dialect != "marlin":
                 raise GcodeError(f"M{code} (Fanuc subprogram {'call' if code == 98 else 'return'}) is not supported: "
@@ -852,8 +860,10 @@ class Interpreter:
         cycle = motion in CANNED
         mode0 = g.get(0)
         for letter in vals:
-            if letter not in WORD_LETTERS:
+            if letter not in WORD_LETTERS and letter != "_dwell":
                 raise GcodeError(f"{letter.upper()} is not a word letter", w.cols[letter])
+        if self.dialect == "marlin" and m_other:
+            return  # printer M-codes take any words (M73 P R, M104 S T, M106 P S ...)
         for letter in "ijk":
             if letter in vals and not (arc or mode0 == 100 or (self.tool_vector and motion in (0, 10))):
                 raise GcodeError(f"{letter.upper()} word with no G2 or G3 to use it", w.cols[letter])
@@ -903,10 +913,8 @@ class Interpreter:
 
     def _dwell(self, line: int, w: _Words, col: int) -> None:
         if self.dialect in ("fanuc",):
-            if w.has("x"):
-                seconds = w.vals["x"]
-            elif w.has("u"):
-                seconds = w.vals["u"]
+            if w.has("_dwell"):
+                seconds = w.vals["_dwell"]
             elif w.has("p"):
                 seconds = w.vals["p"] / 1000.0
             else:
