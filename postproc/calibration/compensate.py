@@ -44,6 +44,7 @@ LIMITS = 16
 CONFIGURATION = 32
 REGION = 64
 NO_JOINTS = 128
+WRIST = 256
 
 #: Reason bits and their text.
 REASONS = {
@@ -55,8 +56,9 @@ REASONS = {
     CONFIGURATION: "configuration differs from the error map's",
     REGION: "outside the fitted region of the polynomial model",
     NO_JOINTS: "no nominal joints",
+    WRIST: "orientation only partly compensated near the wrist singularity (A5 = 0); position compensated",
 }
-_TABLE = np.array(["; ".join(t for b, t in REASONS.items() if c & b) for c in range(256)])
+_TABLE = np.array(["; ".join(t for b, t in REASONS.items() if c & b) for c in range(512)])
 
 #: Default largest accepted correction (mm).
 MAX_CORRECTION_MM = 5.0
@@ -67,8 +69,9 @@ class Compensation:
     """Result of :func:`compensate` (arrays over the N points).
 
     ``flange2robot_cmd`` (N, 4, 4) the pose to write; ``joints_cmd`` (N, 6) rad; ``correction_mm``
-    (N,); ``ok`` (N,) bool; ``codes`` (N,) uint8 reason bits (0 where ok); ``warnings`` (N,)
-    uint8 bits that did not refuse the point (orientation with ``orientation="warn"``);
+    (N,); ``ok`` (N,) bool; ``codes`` (N,) uint16 reason bits (0 where ok); ``warnings`` (N,)
+    uint16 bits that did not refuse the point (orientation with ``orientation="warn"``; near
+    A5 = 0 the position converged but the orientation only partly, :data:`WRIST`);
     ``residual_mm`` (N,) remaining model error at the command; ``angle_deg`` (N,) tool
     orientation from the map's (error map only, else NaN).
     """
@@ -78,8 +81,8 @@ class Compensation:
     joints_cmd: NDArray[np.float64]
     correction_mm: NDArray[np.float64]
     ok: NDArray[np.bool_]
-    codes: NDArray[np.uint8]
-    warnings: NDArray[np.uint8]
+    codes: NDArray[np.uint16]
+    warnings: NDArray[np.uint16]
     residual_mm: NDArray[np.float64]
     angle_deg: NDArray[np.float64]
 
@@ -165,9 +168,9 @@ def compensate(calibration: Calibration, robot: Robot, flange2robot: ArrayLike, 
             _block(calibration, robot, F[sel], qi, tool, sel, out, chains, extrapolate=extrapolate,
                    orientation=orientation, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
     codes = out.codes
-    codes |= (~out.conv).astype(np.uint8) * NOT_CONVERGED
-    codes |= (~(out.corr <= max_correction_mm)).astype(np.uint8) * TOO_LARGE
-    codes |= (~robot.within_limits(out.q)).astype(np.uint8) * LIMITS
+    codes |= (~out.conv).astype(np.uint16) * NOT_CONVERGED
+    codes |= (~(out.corr <= max_correction_mm)).astype(np.uint16) * TOO_LARGE
+    codes |= (~robot.within_limits(out.q)).astype(np.uint16) * LIMITS
     codes[bad_q] = NO_JOINTS
     out.corr[bad_q] = np.nan
     out.resid[bad_q] = np.nan
@@ -189,8 +192,8 @@ class _Out:
         self.resid = np.full(n, np.nan)
         self.angle = np.full(n, np.nan)
         self.conv = np.ones(n, dtype=bool)
-        self.codes = np.zeros(n, dtype=np.uint8)
-        self.warns = np.zeros(n, dtype=np.uint8)
+        self.codes = np.zeros(n, dtype=np.uint16)
+        self.warns = np.zeros(n, dtype=np.uint16)
 
 
 def _block(cal: Calibration, robot: Robot, Fi, qi, tool, sel, out: _Out, chains: dict, *, extrapolate, orientation,
@@ -203,7 +206,9 @@ def _block(cal: Calibration, robot: Robot, Fi, qi, tool, sel, out: _Out, chains:
         if fc is None:
             g = cal.geometric
             fc = chains[key] = chain_for(g.model, g.values, tool)
-        q, cv, rp, _ = fc.solve(Fi, qi, target_tool=tool, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
+        sol = fc.solve(Fi, qi, target_tool=tool, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
+        q, cv, rp = sol.q, sol.converged | sol.partial, sol.residual_mm
+        out.warns[sel] |= sol.partial.astype(np.uint16) * WRIST
         Fc = robot.fk(q)
         tcp_cmd = _tcp(Fc, tool)
     elif cal.model == "errormap":
@@ -213,24 +218,26 @@ def _block(cal: Calibration, robot: Robot, Fi, qi, tool, sel, out: _Out, chains:
         tr = np.einsum("nik,ik->n", Fi[:, :3, :3], Rm @ tool[:3, :3].T)
         ang = np.degrees(np.arccos(np.clip((tr - 1.0) * 0.5, -1.0, 1.0)))
         out.angle[sel] = ang
-        far = (ang > em.max_angle_deg).astype(np.uint8) * ORIENTATION
+        far = (ang > em.max_angle_deg).astype(np.uint16) * ORIENTATION
         if orientation == "refuse":
             out.codes[sel] |= far
         else:
             out.warns[sel] |= far
         if em.status is not None:
             S, _ = robot.status_turn(qi)
-            out.codes[sel] |= ((np.atleast_1d(S) & 7) != em.status).astype(np.uint8) * CONFIGURATION
+            out.codes[sel] |= ((np.atleast_1d(S) & 7) != em.status).astype(np.uint16) * CONFIGURATION
         c, cv, ins, rp = em.inverse(target_p, tol_mm=tol_mm)
         if extrapolate is None:
-            out.codes[sel] |= (~ins).astype(np.uint8) * OUTSIDE
+            out.codes[sel] |= (~ins).astype(np.uint16) * OUTSIDE
         Fc = Fi.copy()  # the commanded pose: same orientation, moved by the correction
         Fc[:, :3, 3] += c - target_p
         nc = chains.get(key)
         if nc is None:
             nc = chains[key] = nominal_chain(robot, tool)
-        q, cq, _, _ = nc.solve(Fc, qi, target_tool=tool, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
-        cv &= cq
+        sol = nc.solve(Fc, qi, target_tool=tool, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
+        q = sol.q
+        cv &= sol.converged | sol.partial
+        out.warns[sel] |= sol.partial.astype(np.uint16) * WRIST
         tcp_cmd = c
     else:
         pm = cal.polynomial
@@ -238,7 +245,7 @@ def _block(cal: Calibration, robot: Robot, Fi, qi, tool, sel, out: _Out, chains:
         inside = pm.pose_inside(desired)
         q = pm.inverse(desired, check=False, tol_mm=tol_mm * 0.1)
         inside &= pm.joints_inside(q)
-        out.codes[sel] |= (~inside).astype(np.uint8) * REGION
+        out.codes[sel] |= (~inside).astype(np.uint16) * REGION
         yr = pm.pose_coords(desired) - pm.forward_coords(q)
         rp = np.linalg.norm(yr[:, :3], axis=1)
         cv = (rp < tol_mm) & (np.linalg.norm(yr[:, 3:], axis=1) < tol_rad)

@@ -9,24 +9,43 @@ link is one small matrix product and a joint rotation four elementwise column up
 :meth:`FastChain.solve` finds joints q* whose TCP pose equals a target by Newton's method
 from the given joints. The step uses the spherical-wrist structure: the wrist centre (the
 A5 origin) moves with A1–A3 only, so the 6×6 system splits into two 3×3 ones, inverted in
-closed form (Cramer's rule; the wrist block damped, det/(det² + λ²) with λ = 1e-3, so that
-A5 ≈ 0 stays finite). The inverses are formed once at the nominal joints and reused (the
+closed form (Cramer's rule). The inverses are formed once at the nominal joints and reused (the
 chord variant of Newton's method): the Jacobian moves by O(|Δq|) ≈ 1e-3 over the correction
 and the neglected coupling is of the order of the link errors, so each step still gains
-about three digits; two steps reach 1e-4 mm from millimetre errors. Within about 0.1° of
-the wrist singularity the orientation cannot be corrected by small joint motions and such
-points stop unconverged.
+about three digits; two steps reach 1e-4 mm from millimetre errors. Near the wrist
+singularity (|det| of the wrist block, ≈ |sin A5|, below :data:`WRIST_SINGULAR`) a small
+orientation change needs large A4/A6 turns: there the wrist takes :data:`WRIST_STEPS` damped
+least-squares steps on its current axes, and the arm places the TCP exactly for the rotation
+the wrist achieved (position first); :class:`Solution` marks such points ``partial`` when the
+position converged and the orientation error is no larger than at the start.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 #: Points per chunk: the (3, 4, m) work arrays stay in the L2 cache.
 CHUNK = 4096
-#: Damping of the wrist block (rad): columns are unit axes.
-WRIST_DAMPING = 1e-3
+#: |det| of the wrist block (≈ |sin A5|) below which the wrist step is damped least squares,
+#: refreshed every iteration; above it the undamped inverse of the first iteration is reused.
+WRIST_SINGULAR = 0.05
+#: Damped wrist steps near the singularity; after them only the arm moves (position first).
+WRIST_STEPS = 3
+#: Largest damping λ of the wrist block (at A5 = 0); it fades out towards WRIST_SINGULAR.
+WRIST_DAMPING = 0.1
+
+
+class Solution(NamedTuple):
+    """Result of :meth:`FastChain.solve` (arrays over N)."""
+
+    q: NDArray[np.float64]  # (N, 6) rad
+    converged: NDArray[np.bool_]  # position and orientation within tolerance
+    residual_mm: NDArray[np.float64]
+    residual_rad: NDArray[np.float64]
+    partial: NDArray[np.bool_]  # near the wrist singularity: position converged, orientation no worse than at q0
 
 
 class FastChain:
@@ -116,7 +135,8 @@ class FastChain:
     def _factors(self, Z, O, wc):
         """Inverse blocks of the decoupled Jacobian at one pose: ``Ai`` (3, 3, m) maps the wrist-centre
         displacement to A1–A3, ``Bz`` (3, 3, m) their angular velocity columns, ``Wi`` (3, 3, m) maps
-        the remaining rotation to A4–A6 (damped near the wrist singularity)."""
+        the remaining rotation to A4–A6, and ``sing`` (m,) where the wrist is near its singularity
+        (there ``Wi`` is zero: the step is damped least squares, formed every iteration)."""
         a, b, c = (_cross(Z[k], wc - O[k]) * self.coeff[k] for k in range(3))
         bc, ca, ab = _cross(b, c), _cross(c, a), _cross(a, b)
         det = _dot(a, bc)
@@ -126,8 +146,9 @@ class FastChain:
         z4, z5, z6 = (Z[k] * self.coeff[k] for k in range(3, 6))
         c56, c64, c45 = _cross(z5, z6), _cross(z6, z4), _cross(z4, z5)
         dw = _dot(z4, c56)
-        Wi = np.stack([c56, c64, c45]) * (dw / (dw * dw + WRIST_DAMPING**2))
-        return Ai, Bz, Wi
+        sing = np.abs(dw) < WRIST_SINGULAR
+        Wi = np.stack([c56, c64, c45]) * np.divide(1.0, dw, out=np.zeros_like(dw), where=~sing)
+        return Ai, Bz, Wi, sing
 
     # -- inverse ----------------------------------------------------------------
     def solve(self, target: NDArray[np.float64], q0: NDArray[np.float64], *, target_tool: NDArray[np.float64] | None = None,
@@ -135,8 +156,7 @@ class FastChain:
         """Joints (N, 6) whose TCP pose is ``target`` (N, 4, 4), by Newton from ``q0`` (N, 6).
 
         With ``target_tool`` (4, 4), ``target`` holds flange poses and the TCP target is
-        ``target · target_tool`` (formed per chunk). Returns (q, converged (N,) bool, position
-        residual (N,) mm, rotation residual (N,) rad).
+        ``target · target_tool`` (formed per chunk). Returns a :class:`Solution`.
         """
         toolT = None if target_tool is None else np.ascontiguousarray(np.asarray(target_tool, dtype=np.float64).T)
         target = np.asarray(target, dtype=np.float64)
@@ -146,6 +166,8 @@ class FastChain:
         conv = np.zeros(n, dtype=bool)
         rp = np.empty(n)
         rr = np.empty(n)
+        rr0 = np.empty(n)
+        near = np.zeros(n, dtype=bool)
         for s in range(0, n, chunk):
             e = min(n, s + chunk)
             qc = np.ascontiguousarray(q0[s:e].T)  # (6, m): the chunk's result
@@ -177,15 +199,33 @@ class FastChain:
                 rr[s:e][sel] = nw
                 conv[s:e][sel] = done
                 qc[:, sel] = qT
+                if it == 0:
+                    rr0[s:e] = nw
                 if it == max_iter or done.all():
                     break
                 wc = O[4]
                 if it == 0:  # factorize once (chord Newton): the Jacobian moves by O(|dq|) ≈ 1e-3
-                    Ai, Bz, Wi = self._factors(Z, O, wc)
+                    Ai, Bz, Wi, sing = self._factors(Z, O, wc)
+                    near[s:e] = sing
                 v = ep - _cross(w, p - wc)
                 dq_arm = Ai[:, 0] * v[0] + Ai[:, 1] * v[1] + Ai[:, 2] * v[2]
                 b = w - (Bz[0] * dq_arm[0] + Bz[1] * dq_arm[1] + Bz[2] * dq_arm[2])
                 dq_w = Wi[:, 0] * b[0] + Wi[:, 1] * b[1] + Wi[:, 2] * b[2]
+                if sing.any():
+                    # near A5 = 0: damped least squares on the current wrist axes; then the arm
+                    # joints place the TCP exactly for the rotation the wrist achieves (position first)
+                    js = np.flatnonzero(sing)
+                    cols = [Z[k][:, js] * self.coeff[k] for k in range(3, 6)]
+                    dw = _dot(cols[0], _cross(cols[1], cols[2]))
+                    fade = np.clip(1.0 - (dw / WRIST_SINGULAR) ** 2, 0.0, 1.0)
+                    dqs = _dls(cols, b[:, js], WRIST_DAMPING**2 * fade)
+                    if it >= WRIST_STEPS:  # then the wrist stays and the arm finishes the position
+                        dqs[:] = 0.0
+                    dq_w[:, js] = dqs
+                    pj = p[:, js]
+                    rot = cols[0] * dqs[0] + cols[1] * dqs[1] + cols[2] * dqs[2]
+                    arm = [_cross(Z[k][:, js], pj - O[k][:, js]) * self.coeff[k] for k in range(3)]
+                    dq_arm[:, js] = _solve3(arm, ep[:, js] - _cross(rot, pj - wc[:, js]))
                 for k in range(3):
                     qT[self.qi[k]] += dq_arm[k]
                     qT[self.qi[k + 3]] += dq_w[k]
@@ -193,9 +233,10 @@ class FastChain:
                     keep = ~done
                     idx = np.flatnonzero(keep) if idx is None else idx[keep]
                     qT, pt, Rt = qT[:, keep], pt[:, keep], Rt[:, :, keep]
-                    Ai, Bz, Wi = Ai[:, :, keep], Bz[:, :, keep], Wi[:, :, keep]
+                    Ai, Bz, Wi, sing = Ai[:, :, keep], Bz[:, :, keep], Wi[:, :, keep], sing[keep]
             q_out[s:e] = qc.T
-        return q_out, conv, rp, rr
+        partial = near & ~conv & (rp < tol_mm) & (rr <= rr0)
+        return Solution(q_out, conv, rp, rr, partial)
 
 
 def _cross(a, b):
@@ -204,6 +245,36 @@ def _cross(a, b):
 
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _solve3(cols, v):
+    """x (3, m) with [c0 c1 c2]·x = v by Cramer's rule; 0 where the matrix is singular."""
+    a, b, c = cols
+    bc, ca, ab = _cross(b, c), _cross(c, a), _cross(a, b)
+    det = _dot(a, bc)
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=np.abs(det) > 1e-300)
+    return np.stack([_dot(v, bc), _dot(v, ca), _dot(v, ab)]) * inv
+
+
+def _dls(cols, v, lam2):
+    """Damped least squares min ‖C·x − v‖² + λ²‖x‖² for C = [c0 c1 c2] (3×3 per point), λ² (m,)."""
+    c0, c1, c2 = cols
+    m00 = _dot(c0, c0) + lam2
+    m11 = _dot(c1, c1) + lam2
+    m22 = _dot(c2, c2) + lam2
+    m01, m02, m12 = _dot(c0, c1), _dot(c0, c2), _dot(c1, c2)
+    r0, r1, r2 = _dot(c0, v), _dot(c1, v), _dot(c2, v)
+    a00 = m11 * m22 - m12 * m12
+    a01 = m02 * m12 - m01 * m22
+    a02 = m01 * m12 - m02 * m11
+    a11 = m00 * m22 - m02 * m02
+    a12 = m01 * m02 - m00 * m12
+    a22 = m00 * m11 - m01 * m01
+    det = m00 * a00 + m01 * a01 + m02 * a02
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=np.abs(det) > 1e-300)
+    return np.stack([(a00 * r0 + a01 * r1 + a02 * r2) * inv,
+                     (a01 * r0 + a11 * r1 + a12 * r2) * inv,
+                     (a02 * r0 + a12 * r1 + a22 * r2) * inv])
 
 
 def chain_for(model, values: NDArray[np.float64], tool2flange: NDArray[np.float64] | None = None) -> FastChain:

@@ -7,7 +7,7 @@ import pytest
 
 from postproc.calibration import Calibration, compensate, cube_points, pose_accuracy
 from postproc.calibration import simulate as sim
-from postproc.calibration.compensate import LIMITS, NO_JOINTS
+from postproc.calibration.compensate import LIMITS, NO_JOINTS, WRIST
 from postproc.calibration.fastchain import chain_for
 from postproc.errors import InputError
 from postproc.kinematics import load_robot
@@ -92,8 +92,32 @@ def test_fast_chain_matches_the_model(comet):
     fc = chain_for(t.model, t.values, tool)
     assert np.abs(fc.fk(q) - t.poses(q, tool)).max() < 1e-9
     target = comet.robot.fk(q) @ tool
-    qs, conv, _, _ = fc.solve(target, q)
-    assert conv.all() and np.abs(t.poses(qs, tool)[:, :3, 3] - target[:, :3, 3]).max() < 1e-4
+    sol = fc.solve(target, q)
+    assert (sol.converged | sol.partial).all()
+    assert np.abs(t.poses(sol.q, tool)[:, :3, 3] - target[:, :3, 3]).max() < 1e-4
+
+
+@pytest.mark.parametrize("a5_deg", [0.0, 0.3, 1.5, 2.5])
+def test_near_the_wrist_singularity_the_position_is_still_compensated(comet, a5_deg):
+    """At A5 ≈ 0 a small orientation change needs large A4/A6 turns: the wrist step is damped,
+    the position is compensated exactly, the orientation as far as small wrist motions allow."""
+    robot, cal = comet.robot, _calibration(comet)
+    g = cal.geometric
+    tool = tool_transform()
+    q0 = sim.sample_joints(robot, 100, cube=CUBE, tool2flange=tool, seed=12)
+    q0[:, 4] = np.deg2rad(a5_deg)
+    F = robot.fk(q0)
+    c = compensate(cal, robot, F, q0, tool2flange=tool)
+    assert c.ok.all()
+    target = F @ tool
+    reached = g.poses(c.joints_cmd, tool)
+    assert np.abs(reached[:, :3, 3] - target[:, :3, 3]).max() < 1e-4
+    before = rotation_angle_between(g.poses(q0, tool)[:, :3, :3], target[:, :3, :3])
+    after = rotation_angle_between(reached[:, :3, :3], target[:, :3, :3])
+    assert (after <= before).all() and np.median(after) < 0.1 * np.median(before)
+    assert np.rad2deg(np.abs(c.joints_cmd - q0).max()) < 2.0  # no wrist flip
+    partial = (c.warnings & WRIST) > 0
+    assert partial.any() and "wrist singularity" in c.warning_texts[np.flatnonzero(partial)[0]]
 
 
 def test_refused_points_keep_the_nominal_command(comet):
@@ -120,7 +144,7 @@ def test_joint_limits_are_checked_after_compensation(comet):
     q0[::2, 4] = robot.limits_rad[4, 1]  # A5 exactly on its limits: the A5 zero offset pushes
     q0[1::2, 4] = robot.limits_rad[4, 0]  # one side over
     F = robot.fk(q0)
-    q_star, conv, _, _ = chain_for(g.model, g.values, tool).solve(F @ tool, q0)
+    q_star, conv, _, _, _ = chain_for(g.model, g.values, tool).solve(F @ tool, q0)
     over = ~robot.within_limits(q_star)
     assert conv.all() and over.any() and not over.all()
     c = compensate(cal, robot, F, q0, tool2flange=tool)
