@@ -14,7 +14,6 @@ the determinant, until no swap helps.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,8 +71,11 @@ def plan_poses(robot: Robot, n_poses: int, *, cube: tuple[ArrayLike, float] | No
     if n_poses < 1 or candidates < n_poses:
         raise InputError(f"need 1 <= poses <= candidates, got {n_poses} poses of {candidates}")
     tp = np.asarray(tool_point, dtype=np.float64).reshape(3)
-    if math.hypot(tp[1], tp[2]) < 1.0 and robot.vendor.upper() == "KUKA":
-        raise InputError("the measured point must lie off the flange axis (flange x) so that A6 is observable")
+    if robot.opw is None:
+        raise InputError(f"{robot.id}: pose planning needs a 6-axis arm")
+    out = robot.opw.F.T @ np.array([0.0, 0.0, 1.0])  # the flange axis in the controller's flange frame
+    if np.linalg.norm(tp - (tp @ out) * out) < 1.0:
+        raise InputError("the measured point must lie off the flange axis (at least 1 mm) so that A6 is observable")
     model = ErrorModel(robot)
     q = sample_joints(robot, candidates, cube=cube, tool2flange=transform(None, tp), tilt_deg=tilt_deg,
                       spin_deg=spin_deg, seed=seed)
