@@ -47,6 +47,7 @@ from postproc.calibration.geometric import (
     from_xyzabc,
 )
 from postproc.calibration.measurements import Measurements
+from postproc.calibration.polynomial import rotmat
 from postproc.errors import InputError
 from postproc.kinematics import Robot
 from postproc.kinematics.frames import (
@@ -191,25 +192,16 @@ def _orientations(rng, n: int, tilt_deg: float, spin_deg: float, flange_rot: NDA
     # rotate `out` onto −z_world
     down = np.array([0.0, 0.0, -1.0])
     v = np.cross(out, down)
-    s, c = np.linalg.norm(v), float(out @ down)
-    if s < 1e-12:
-        R0 = np.eye(3) if c > 0 else rot_axis("x", math.pi)
+    sn, cs = np.linalg.norm(v), float(out @ down)
+    if sn < 1e-12:
+        R0 = np.eye(3) if cs > 0 else rot_axis("x", math.pi)
     else:
-        k = v / s
-        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        R0 = np.eye(3) + s * K + (1 - c) * K @ K
+        R0 = rotmat((v / sn * math.atan2(sn, cs))[None])[0]
     spin = np.deg2rad(rng.uniform(-spin_deg, spin_deg, n))
-    # rotation about the flange's own out axis
-    ax = out
-    K = np.array([[0, -ax[2], ax[1]], [ax[2], 0, -ax[0]], [-ax[1], ax[0], 0]])
-    Rs = np.eye(3) + np.sin(spin)[:, None, None] * K + (1 - np.cos(spin))[:, None, None] * (K @ K)
+    Rs = rotmat(out[None, :] * spin[:, None])  # about the flange's own out axis
     tilt = np.deg2rad(tilt_deg) * np.sqrt(rng.uniform(0, 1, n))  # uniform over the spherical cap (small angles)
     az = rng.uniform(0, 2 * math.pi, n)
-    axis = np.stack([np.cos(az), np.sin(az), np.zeros(n)], axis=1)
-    Kt = np.zeros((n, 3, 3))
-    Kt[:, 0, 2], Kt[:, 1, 2] = axis[:, 1], -axis[:, 0]
-    Kt[:, 2, 0], Kt[:, 2, 1] = -axis[:, 1], axis[:, 0]
-    Rt = np.eye(3) + np.sin(tilt)[:, None, None] * Kt + (1 - np.cos(tilt))[:, None, None] * (Kt @ Kt)
+    Rt = rotmat(np.stack([np.cos(az), np.sin(az), np.zeros(n)], axis=1) * tilt[:, None])  # about horizontal axes
     return Rt @ R0 @ Rs
 
 
@@ -260,14 +252,7 @@ def measure(truth: GeometricModel, q: ArrayLike, noise_mm: float, rng: np.random
         return p, None
     R = T[:, :3, :3]
     if noise_deg > 0:
-        w = np.deg2rad(rng.normal(0.0, noise_deg, (len(q), 3)))
-        ang = np.linalg.norm(w, axis=1)
-        k = w / np.maximum(ang, 1e-300)[:, None]
-        K = np.zeros((len(q), 3, 3))
-        K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-        K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
-        dR = np.eye(3) + np.sin(ang)[:, None, None] * K + (1 - np.cos(ang))[:, None, None] * (K @ K)
-        R = dR @ R
+        R = rotmat(np.deg2rad(rng.normal(0.0, noise_deg, (len(q), 3)))) @ R
     abc = xyzabc_from_pose(transform(R, p))[:, 3:]
     return p, abc
 
