@@ -44,6 +44,7 @@ class Cell:
     base: Frame | None = None
     tool_data: dict[int, Frame] = field(default_factory=dict)
     base_data: dict[int, Frame] = field(default_factory=dict)
+    external_axes: tuple = ()  # postproc.external.ExternalAxis, from the cell file
 
 
 def parse_frame_arg(text: str, what: str) -> Frame:

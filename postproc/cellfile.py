@@ -23,6 +23,14 @@ It holds what a CAM plugin would otherwise repeat on every call, so the call is 
     sample_deg = 1.0
     strict = false
 
+    [[external_axes]]                    # a linear track and turntables (postproc/external.py)
+    kind = "track"
+    e = 1
+    direction = [1, 0, 0]
+    limits = [0, 4000]
+    speed = 1500
+    accel = 2000
+
 Options on the command line win over the cell file. Unknown keys, wrong types and
 missing files are errors naming the file and the key (exit 2). The file is data: it is
 read, never executed.
@@ -36,7 +44,8 @@ from pathlib import Path
 from postproc.errors import InputError
 
 CELL_FILE = "postproc.toml"
-_TOP = {"robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict}
+_TOP = {"robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict,
+        "external_axes": list}
 _OUTPUT = {"dir": str, "max_lines": int, "max_bytes": int, "report": str}
 _CHECKS = {"margin_deg": (int, float), "wrist_deg": (int, float), "shoulder_mm": (int, float), "elbow_deg": (int, float),
            "sample_mm": (int, float), "sample_deg": (int, float), "strict": bool}  # fmt: skip
@@ -93,5 +102,9 @@ def load_cell_file(path: str | Path | None) -> dict:
             out[key] = output[key]
     for key, value in doc.get("checks", {}).items():
         out[key] = value
+    if "external_axes" in doc:
+        from postproc.external import parse_external_axes
+
+        out["external_axes"] = parse_external_axes(doc["external_axes"], str(p))
     out["cell_file"] = str(p)
     return out

@@ -85,8 +85,9 @@ def _measures(robot, q: np.ndarray, settings: CheckSettings) -> tuple[np.ndarray
     return flags, wrist, shoulder, elbow, margin
 
 
-def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, np.ndarray]:
-    """Interior samples of continuous motions: (segment end index (M,), TCP poses in BASE (M, 4, 4))."""
+def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Interior samples of continuous motions: (segment end index (M,), TCP poses in BASE (M, 4, 4),
+    fraction of the motion (M,))."""
     n = len(toolpath)
     cont = toolpath.continuous.copy()
     if n:
@@ -94,7 +95,7 @@ def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, n
     cart = ~toolpath.is_joint
     seg = np.flatnonzero(cont & cart & np.r_[False, cart[:-1]])
     if seg.size == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4)), np.zeros(0)
     T0 = pose_from_xyzabc(toolpath.target[seg - 1])
     T1 = pose_from_xyzabc(toolpath.target[seg])
     has_aux = np.isfinite(toolpath.aux[seg, 0])
@@ -111,7 +112,7 @@ def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, n
     count = np.ceil(np.maximum(length / settings.sample_mm, angle / settings.sample_deg)).astype(np.int64) - 1
     count = np.maximum(count, 0)
     if count.sum() == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4)), np.zeros(0)
     owner = np.repeat(np.arange(seg.size), count)
     k = np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count) + 1
     t = k / (count[owner] + 1.0)
@@ -125,7 +126,7 @@ def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, n
     T[:, :3, :3] = R
     T[:, :3, 3] = pos
     T[:, 3, 3] = 1.0
-    return seg[owner], T
+    return seg[owner], T, t
 
 
 def _circle(p0, pa, p1):
@@ -172,12 +173,18 @@ def check(robot, toolpath: Toolpath, config: Configuration, settings: CheckSetti
     # joint targets need no inverse kinematics: their singularity measures are information only
     flags[toolpath.is_joint] &= ~(FLAG_WRIST | FLAG_SHOULDER | FLAG_ELBOW)
     flags |= config.flags
-    seg_of, T_base = _samples(toolpath, settings)
+    seg_of, T_base, frac = _samples(toolpath, settings)
     n_samples = len(seg_of)
     if n_samples:
         tool = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.tools])
         base = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
         flange = base[toolpath.base_id[seg_of]] @ T_base @ invert_transforms(tool[toolpath.tool_id[seg_of]])
+        if toolpath.external_axes:
+            from postproc.external import place
+
+            # the external axes move with the TCP: E interpolated over the motion
+            e0, e1 = toolpath.external[seg_of - 1], toolpath.external[seg_of]
+            flange = place(toolpath.external_axes, flange, e0 + frac[:, None] * (e1 - e0))
         sol = robot.ik(flange)
         b = config.branch[seg_of]
         q = sol[np.arange(n_samples), b]

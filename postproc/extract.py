@@ -142,6 +142,13 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
             flange[cart] = base_T[cols["base_id"][cart]] @ target_T @ invert_transforms(tool_T[cols["tool_id"][cart]])
         if (~cart).any():
             flange[~cart] = robot.fk(cols["joint_target"][~cart])
+    if cell.external_axes and n:
+        from postproc import external
+
+        for line, message in external.check_values(cell.external_axes, cols["external"], cols["line"], cart):
+            raise InputError(message, ErrorSpan(src.path, line, 1, line_text(src.text, line)))
+        if cart.any():
+            flange[cart] = external.place(cell.external_axes, flange[cart], cols["external"][cart])
     return Toolpath(
         line=cols["line"],
         kind=cols["kind"],
@@ -162,6 +169,8 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
         ref_kind=cols["ref_kind"],
         ref=cols["ref"],
         symbols=tuple(symbol_names),
+        external=cols["external"],
+        external_axes=tuple(cell.external_axes),
     )
 
 
@@ -181,6 +190,7 @@ _COLUMNS = {
     "turn": ((), np.int64),
     "ref_kind": ((), np.int8),
     "ref": ((), np.int64),
+    "external": ((6,), np.float64),
 }
 
 
@@ -361,6 +371,7 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
         "turn": turn,
         "ref_kind": np.full(n, REF_ROW, dtype=np.int8),
         "ref": np.arange(st.first, st.stop, dtype=np.int64),
+        "external": t.values[sl, 6:12].copy(),
     }
 
 
@@ -484,6 +495,7 @@ def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, s
         "turn": one(turn),
         "ref_kind": one(ref_kind, np.int8),
         "ref": one(ref),
+        "external": np.array([[nums.get(f"E{k}", np.nan) for k in range(1, 7)]]),
     }
 
 

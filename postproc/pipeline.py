@@ -138,7 +138,7 @@ def load_programs(path: str | Path) -> list[Program]:
     return programs
 
 
-def make_cell(tool=None, base=None, config=None) -> Cell:
+def make_cell(tool=None, base=None, config=None, external_axes=()) -> Cell:
     def as_frame(v, what):
         if v is None or isinstance(v, Frame):
             return v
@@ -153,19 +153,19 @@ def make_cell(tool=None, base=None, config=None) -> Cell:
         if not Path(config).is_file():
             raise InputError(f"cannot read the config file {config}: no such file")
         tool_data, base_data = read_config_dat(config)
-    return Cell(as_frame(tool, "tool"), as_frame(base, "base"), tool_data, base_data)
+    return Cell(as_frame(tool, "tool"), as_frame(base, "base"), tool_data, base_data, tuple(external_axes or ()))
 
 
-def prepare(program_path, robot, tool=None, base=None, config=None, settings: Settings = Settings()):
+def prepare(program_path, robot, tool=None, base=None, config=None, settings: Settings = Settings(), external_axes=()):
     """Parse, extract and configure: ``(robot, toolpath, configuration)``."""
-    robot_model, _, toolpath, configuration = _prepare(program_path, robot, tool, base, config, settings)
+    robot_model, _, toolpath, configuration = _prepare(program_path, robot, tool, base, config, settings, external_axes)
     return robot_model, toolpath, configuration
 
 
-def _prepare(program_path, robot, tool, base, config, settings: Settings):
+def _prepare(program_path, robot, tool, base, config, settings: Settings, external_axes=()):
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
     programs = load_programs(program_path)
-    cell = make_cell(tool, base, config)
+    cell = make_cell(tool, base, config, external_axes)
     toolpath = extract(programs, cell, robot_model)
     configuration = configure(robot_model, toolpath, settings.configure_settings())
     return robot_model, programs, toolpath, configuration
@@ -296,6 +296,7 @@ def convert(
     progress=None,
     calibration=None,
     trajectory: str | Path | None = None,
+    external_axes=(),
 ) -> ConvertResult:
     """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
     ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
@@ -306,7 +307,7 @@ def convert(
         programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
         settings=settings, write=write, force=force, source_path=str(program_path),
         max_lines=max_lines, max_bytes=max_bytes, progress=progress, calibration=calibration,
-        trajectory=trajectory,
+        trajectory=trajectory, external_axes=external_axes,
     )
 
 
@@ -331,6 +332,7 @@ def convert_programs(
     max_correction_mm: float = 5.0,
     trajectory: str | Path | None = None,
     trajectory_rate_hz: float = 250.0,
+    external_axes=(),
 ) -> ConvertResult:
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
@@ -338,7 +340,7 @@ def convert_programs(
     step = progress or (lambda stage: None)
     step("parse")
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
-    cell = make_cell(tool, base, config)
+    cell = make_cell(tool, base, config, external_axes)
     calib = None
     if calibration is not None:
         from postproc.calibration import load_calibration

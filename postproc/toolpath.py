@@ -66,6 +66,8 @@ class Toolpath:
     - ``status``, ``turn`` (N,) int: the program's S and T, -1 where not given.
     - ``ref_kind``, ``ref`` (N,) int: where the target is written (REF_*).
     - ``symbols``: names of declared points referenced by REF_DECL.
+    - ``external`` (N, 6): E1..E6 of each target as written (mm for a track, deg for a turntable),
+      NaN where the target gives none.
     """
 
     line: np.ndarray
@@ -87,6 +89,8 @@ class Toolpath:
     ref_kind: np.ndarray
     ref: np.ndarray
     symbols: tuple[str, ...]
+    external: np.ndarray | None = None  # (N, 6) E1..E6 as written (mm or deg), NaN where absent
+    external_axes: tuple = ()  # the cell's postproc.external.ExternalAxis models
 
     def __len__(self) -> int:
         return int(self.line.shape[0])

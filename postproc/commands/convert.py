@@ -72,6 +72,7 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         "base": args.base or cell.get("base"),
         "config": args.config or cell.get("config"),
         "calibration": args.calibration or cell.get("calibration"),
+        "external_axes": cell.get("external_axes", ()),
         "report": args.report or (cell.get("report") if write else None),
         "settings": Settings(**checks, strict=strict, timing=not args.no_timing, vel_scale=args.vel_scale, acc_scale=args.acc_scale),
         "write": write,

@@ -1,0 +1,103 @@
+"""External axes: a linear track under the robot, a turntable under the workpiece."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import postproc
+from postproc.cli import main
+from postproc.errors import InputError
+from postproc.external import parse_external_axes
+from postproc.pipeline import prepare
+
+ROBOT = "kuka_kr210_2"
+TRACK = [{"kind": "track", "e": 1, "direction": [1, 0, 0], "limits": [0, 4000], "speed": 1500, "accel": 2000}]
+TABLE = [{"kind": "turntable", "e": 2, "point": [2300, 0, 0], "axis": [0, 0, 1], "limits": [-360, 360], "speed": 90, "accel": 180}]
+
+PROGRAM = """DEF {name}( )
+$BASE = $NULLFRAME
+$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}
+PTP {{A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0, E1 {e1}, E2 0}}
+PTP {{X {x}, Y 0, Z 900, A 0, B 90, C 0, E1 {e1}, E2 {e2}}}
+LIN {{X {x}, Y 100, Z 900, A 0, B 90, C 0, E1 {e1}, E2 {e2}}}
+END
+"""
+
+
+def write(tmp_path: Path, name: str, **values) -> Path:
+    path = tmp_path / f"{name}.src"
+    path.write_text(PROGRAM.format(name=name, **values))
+    return path
+
+
+def test_target_reachable_only_with_the_right_track_position(tmp_path: Path) -> None:
+    axes = parse_external_axes(TRACK, "cell")
+    far = write(tmp_path, "far", x=4000, e1=2000, e2=0)
+    result = postproc.convert(far, ROBOT, write=False, external_axes=axes)
+    assert not result.errors, result.problems
+    # 4000 mm in WORLD is 2000 mm in front of the robot on its carriage
+    robot, tp, cfg = prepare(far, ROBOT, external_axes=axes)
+    tcp = robot.fk(cfg.joints[1]) @ np.array([300.0, 0, 0, 1])
+    assert tcp[:3] == pytest.approx([2000.0, 0.0, 900.0], abs=1e-6)
+    near = write(tmp_path, "near", x=4000, e1=0, e2=0)
+    result = postproc.convert(near, ROBOT, write=False, external_axes=axes)
+    assert any(p.flag == 1 for p in result.errors)  # unreachable without moving the track
+
+
+def test_turntable_moves_the_targets(tmp_path: Path) -> None:
+    axes = parse_external_axes(TABLE, "cell")
+    a = write(tmp_path, "a", x=2000, e1=0, e2=0)
+    b = write(tmp_path, "b", x=2000, e1=0, e2=30)
+    _, tpa, _ = prepare(a, ROBOT, external_axes=axes)
+    _, tpb, _ = prepare(b, ROBOT, external_axes=axes)
+    # the target point (300 mm before the axis at x = 2300) turned by 30° about the table's z axis
+    pa = (tpa.flange2robot[1] @ np.array([300.0, 0, 0, 1]))[:3]
+    pb = (tpb.flange2robot[1] @ np.array([300.0, 0, 0, 1]))[:3]
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    rel = pa - [2300, 0, 0]
+    assert pb == pytest.approx([2300 + c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], rel[2]], abs=1e-6)
+
+
+def test_targets_without_e_values_are_an_error(tmp_path: Path) -> None:
+    axes = parse_external_axes(TRACK, "cell")
+    path = tmp_path / "noe.src"
+    path.write_text("DEF noe( )\n$BASE = $NULLFRAME\n$TOOL = {X 300}\nPTP {X 2000, Y 0, Z 900, A 0, B 90, C 0}\nEND\n")
+    with pytest.raises(InputError) as exc:
+        postproc.convert(path, ROBOT, write=False, external_axes=axes)
+    assert exc.value.span.line == 4 and "gives no E1" in exc.value.message
+    over = write(tmp_path, "over", x=2000, e1=5000, e2=0)
+    with pytest.raises(InputError) as exc:
+        postproc.convert(over, ROBOT, write=False, external_axes=axes)
+    assert "outside the track's limits" in exc.value.message
+
+
+@pytest.mark.parametrize(
+    "entry,message",
+    [
+        ({"kind": "rail", "e": 1}, "kind: expected 'track' or 'turntable'"),
+        ({**TRACK[0], "colour": "red"}, "colour: unknown key"),
+        ({**TRACK[0], "e": 7}, "e: expected an integer 1..6"),
+        ({k: v for k, v in TRACK[0].items() if k != "speed"}, "speed: missing"),
+        ({**TRACK[0], "limits": [100, 0]}, "lower limit must be below"),
+        ({**TABLE[0], "axis": [0, 0, 0]}, "axis: must not be zero"),
+    ],
+)
+def test_cell_file_validation(entry, message) -> None:
+    with pytest.raises(InputError) as exc:
+        parse_external_axes([entry], "postproc.toml")
+    assert message in exc.value.message
+
+
+def test_track_from_the_cell_file(tmp_path: Path, capsys) -> None:
+    write(tmp_path, "far", x=4000, e1=2000, e2=0)
+    (tmp_path / "postproc.toml").write_text(
+        'robot = "kuka_kr210_2"\n[[external_axes]]\nkind = "track"\ne = 1\ndirection = [1, 0, 0]\nlimits = [0, 4000]\nspeed = 1500\naccel = 2000\n'
+    )
+    code = main(["convert", str(tmp_path / "far.src"), "--cell", str(tmp_path / "postproc.toml"), "-o", str(tmp_path / "out")])
+    assert code == 0, capsys.readouterr().err
+    out = (tmp_path / "out" / "far.src").read_text()
+    assert "E1 2000" in out and "$VEL_AXIS" not in out  # E values kept as written
