@@ -171,7 +171,8 @@ def _prepare(program_path, robot, tool, base, config, settings: Settings, extern
     return robot_model, programs, toolpath, configuration
 
 
-def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max_correction_mm: float):
+def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max_correction_mm: float,
+                extrapolate: str | None = None, orientation: str = "refuse"):
     """Configure against the calibrated robot and write commands that make it reach the targets.
 
     The program's BASE and TOOL are in the calibration's world frame. The target flange pose
@@ -195,10 +196,18 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     bases = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
     idx = np.flatnonzero(cart)
     comp = compensate(calib, robot, nominal[idx], first.joints[idx], tool2flange=tools[toolpath.tool_id[idx]],
-                      max_correction_mm=max_correction_mm)
+                      max_correction_mm=max_correction_mm, extrapolate=extrapolate, orientation=orientation)
     correction[idx] = comp.correction_mm
     for k in np.flatnonzero(~comp.ok)[:200].tolist():
         problems.append(Problem(int(toolpath.line[idx[k]]), FLAG_COMPENSATION, f"cannot compensate: {comp.reasons[k]}", True))
+    warned = np.flatnonzero(comp.ok & (comp.warnings != 0))
+    for k in warned[:50].tolist():
+        problems.append(Problem(int(toolpath.line[idx[k]]), FLAG_COMPENSATION, f"compensation: {comp.warning_texts[k]}", False))
+    for f in toolpath.bases:
+        if "BASE_DATA" in f.source:
+            problems.append(Problem(0, FLAG_COMPENSATION, f"the BASE comes from {f.source} with a calibration given: a base taught on "
+                                    "the uncompensated robot already holds part of its error; measure it in the calibration's "
+                                    "world frame or re-teach it on the compensated robot (docs/convert.md)", False))
     commanded = nominal.copy()
     commanded[idx] = comp.flange2robot_cmd
     targets = np.full((n, 6), np.nan)
@@ -297,6 +306,9 @@ def convert(
     calibration=None,
     trajectory: str | Path | None = None,
     external_axes=(),
+    extrapolate: str | None = None,
+    cal_orientation: str = "refuse",
+    max_correction_mm: float = 5.0,
 ) -> ConvertResult:
     """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
     ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
@@ -307,7 +319,8 @@ def convert(
         programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
         settings=settings, write=write, force=force, source_path=str(program_path),
         max_lines=max_lines, max_bytes=max_bytes, progress=progress, calibration=calibration,
-        trajectory=trajectory, external_axes=external_axes,
+        trajectory=trajectory, external_axes=external_axes, extrapolate=extrapolate,
+        cal_orientation=cal_orientation, max_correction_mm=max_correction_mm,
     )
 
 
@@ -333,6 +346,8 @@ def convert_programs(
     trajectory: str | Path | None = None,
     trajectory_rate_hz: float = 250.0,
     external_axes=(),
+    extrapolate: str | None = None,
+    cal_orientation: str = "refuse",
 ) -> ConvertResult:
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
@@ -355,7 +370,7 @@ def convert_programs(
         configuration = configure(robot_model, toolpath, settings.configure_settings())
     else:
         toolpath, configuration, new_targets, compensation, pre_problems = _compensate(
-            robot_model, toolpath, calib, settings, max_correction_mm
+            robot_model, toolpath, calib, settings, max_correction_mm, extrapolate, cal_orientation
         )
     step("configure")
     checked = check(robot_model, toolpath, configuration, settings.check_settings())

@@ -29,6 +29,9 @@ def add_common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--base", metavar="X,Y,Z,A,B,C", help="BASE in the robot base frame (mm, deg), when the program sets none")
     p.add_argument("--config", metavar="CONFIG.DAT", help="$config.dat with TOOL_DATA[n] / BASE_DATA[n]")
     p.add_argument("--calibration", metavar="CALIBRATION.toml", help="compensate every point with this calibration (docs/calibration.md)")
+    p.add_argument("--extrapolate", choices=["nearest"], help="error maps: targets outside the measured volume take the nearest correction instead of being refused")
+    p.add_argument("--cal-orientation", choices=["refuse", "warn"], default="refuse", help="error maps: poses beyond the map's orientation angle are refused (default) or warned")
+    p.add_argument("--max-correction", type=float, default=5.0, metavar="MM", help="largest accepted compensation (default 5 mm)")
     p.add_argument("--cell", metavar="FILE", help="cell file (default: postproc.toml in the working directory, if any)")
     p.add_argument("--report", metavar="REPORT.json", help="write the JSON report (docs/report.md)")
     p.add_argument("--json", action="store_true", help="print a machine-readable result on stdout")
@@ -73,6 +76,9 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         "config": args.config or cell.get("config"),
         "calibration": args.calibration or cell.get("calibration"),
         "external_axes": cell.get("external_axes", ()),
+        "extrapolate": args.extrapolate,
+        "cal_orientation": args.cal_orientation,
+        "max_correction_mm": args.max_correction,
         "report": args.report or (cell.get("report") if write else None),
         "settings": Settings(**checks, strict=strict, timing=not args.no_timing, vel_scale=args.vel_scale, acc_scale=args.acc_scale),
         "write": write,
