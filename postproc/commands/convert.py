@@ -46,6 +46,16 @@ def add_common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--no-timing", action="store_true", help="skip the time parameterization (cycle time, speeds the robot can hold)")
     p.add_argument("--vel-scale", type=float, default=1.0, metavar="F", help="scale of the joint velocity limits for timing (default 1)")
     p.add_argument("--acc-scale", type=float, default=1.0, metavar="F", help="scale of the joint acceleration limits for timing (default 1)")
+    g = p.add_argument_group("G-code input (.nc .ngc .gcode .tap .cnc .mpf; docs/gcode.md)")
+    g.add_argument("--machine", metavar="MACHINE.toml", help="machine definition: rotary axes of 4- and 5-axis files, axis mapping")
+    g.add_argument("--dialect", choices=["auto", "linuxcnc", "fanuc", "grbl", "marlin"], help="G-code dialect (G4 P is seconds in LinuxCNC, ms in Fanuc)")
+    g.add_argument("--rapid", choices=["lin", "ptp"], help="G0 as LIN at the rapid speed (default) or PTP")
+    g.add_argument("--arcs", choices=["circ", "lin"], help="G2/G3 as CIRC pieces of at most 180° (default) or linearised")
+    g.add_argument("--chord", type=float, metavar="MM", help="chord tolerance of linearised arcs (default 0.01 mm)")
+    g.add_argument("--points", choices=["inline", "dat"], help="targets inline (default) or as E6POS declarations in the .dat")
+    g.add_argument("--offsets", metavar="G54=X,Y,Z;...|FILE", help="work offsets G54..G59")
+    g.add_argument("--tool-table", metavar="FILE.tbl", help="tool lengths for G43 H")
+    g.add_argument("--mcodes", metavar="MCODES.toml", help="KRL lines for spindle and coolant M-codes")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
 
 
@@ -79,6 +89,11 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         "extrapolate": args.extrapolate,
         "cal_orientation": args.cal_orientation,
         "max_correction_mm": args.max_correction,
+        "gcode": {
+            "machine": args.machine, "dialect": args.dialect, "rapid": args.rapid, "arcs": args.arcs,
+            "chord_mm": args.chord, "points": args.points, "offsets": args.offsets,
+            "tool_table": args.tool_table, "mcodes": args.mcodes,
+        },
         "report": args.report or (cell.get("report") if write else None),
         "settings": Settings(**checks, strict=strict, timing=not args.no_timing, vel_scale=args.vel_scale, acc_scale=args.acc_scale),
         "write": write,
@@ -121,9 +136,21 @@ def result_json(result) -> dict:
 _DEF_NAME = re.compile(rb"^\s*(?:GLOBAL\s+)?DEF\s+([A-Za-z_$][A-Za-z0-9_$]*)", re.IGNORECASE | re.MULTILINE)
 
 
+_GCODE_PASS = ("tool", "base", "config", "outdir", "report", "settings", "write", "force", "max_lines", "max_bytes")
+
+
 def _convert_one(path: str, opts: dict):
     robot = opts["robot"]
-    rest = {k: v for k, v in opts.items() if k != "robot"}
+    rest = {k: v for k, v in opts.items() if k not in ("robot", "gcode")}
+    if path != "-":
+        from postproc.gcode import is_gcode
+
+        if is_gcode(path):
+            from postproc.gcode import convert_gcode
+
+            g = {k: v for k, v in opts.get("gcode", {}).items() if v is not None}
+            machine = g.pop("machine", None)
+            return convert_gcode(path, robot, machine=machine, **{k: opts[k] for k in _GCODE_PASS if k in opts}, **g)
     if path == "-":
         data = sys.stdin.buffer.read()
         m = _DEF_NAME.search(data)

@@ -18,6 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--emit", action="store_true", help="write the re-emitted text of each file to stdout")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.add_argument("--dump-ir", action="store_true", help="print a text dump of the parsed IR")
+    p.add_argument("--points", metavar="OUT.csv", help="G-code files: write the interpreted toolpath (line, motion, x, y, z, rot_a, rot_b, rot_c, feed, cx, cy, cz, dir)")
+    p.add_argument("--machine", metavar="MACHINE.toml", help="G-code files: the machine definition for rotary axes")
     p.add_argument("--no-fast-path", action="store_true", help="parse every line with the grammar (slow; for checking)")
     p.set_defaults(func=run)
 
@@ -27,6 +29,11 @@ def run(args: argparse.Namespace) -> int:
     summaries = []
     out = sys.stdout
     for path in args.files:
+        from postproc.gcode import is_gcode
+
+        if is_gcode(path):
+            status = max(status, _gcode(path, args, summaries))
+            continue
         try:
             program = parse_file(path, use_fast_path=not args.no_fast_path)
         except PostprocError as exc:
@@ -51,6 +58,30 @@ def run(args: argparse.Namespace) -> int:
         json.dump({"files": summaries}, out, indent=2)
         out.write("\n")
     return status if status != EXIT_OK else EXIT_OK
+
+
+def _gcode(path: str, args: argparse.Namespace, summaries: list) -> int:
+    """A G-code file: interpret it; --points writes the interpreted toolpath as CSV."""
+    from postproc.gcode.points import write_points_csv
+
+    try:
+        if args.points:
+            if len(args.files) != 1:
+                raise PostprocError("--points takes one G-code file")
+            tp = write_points_csv(path, args.points, machine=args.machine)
+        else:
+            from postproc.gcode.convert import interpret_file
+
+            tp = interpret_file(path, machine=args.machine)
+    except PostprocError as exc:
+        print(exc.render(), file=sys.stderr)
+        summaries.append({"file": path, "error": exc.message})
+        return exc.exit_code
+    summary = {"file": path, "kind": "gcode", "motions": int(len(tp.line))}
+    summaries.append(summary)
+    if not args.json:
+        print(f"{path}: G-code, {summary['motions']} motions" + (f"; wrote {args.points}" if args.points else ""))
+    return EXIT_OK
 
 
 __all__ = ["register", "run", "EXIT_INPUT"]
