@@ -12,7 +12,12 @@
 docs/gcode.md describes the accepted language, the options and the KRL written.
 """
 
-from postproc.gcode.convert import OPTION_DEFAULTS, convert_gcode, generate_krl, interpret_file
+from postproc.gcode.convert import (
+    OPTION_DEFAULTS,
+    convert_gcode,
+    generate_krl,
+    interpret_file,
+)
 from postproc.gcode.files import is_gcode
 from postproc.gcode.interp import Options, ToolEntry, interpret
 from postproc.gcode.machine import Machine, load_machine
@@ -21,10 +26,10 @@ from postproc.gcode.points import points_csv, write_points_csv
 from postproc.gcode.toolpath import Event, GcodeToolpath
 
 __all__ = [
+    "OPTION_DEFAULTS",
     "Event",
     "GcodeToolpath",
     "Machine",
-    "OPTION_DEFAULTS",
     "Options",
     "ToolEntry",
     "convert_gcode",

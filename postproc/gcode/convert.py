@@ -21,7 +21,12 @@ from postproc.errors import InputError
 from postproc.gcode import dialects
 from postproc.gcode.files import load_tool_table, load_var_file, parse_offsets
 from postproc.gcode.interp import Options, interpret
-from postproc.gcode.krlgen import DEFAULT_MCODES, Generated, KrlOptions, generate, krl_name
+from postproc.gcode.krlgen import (
+    Generated,
+    KrlOptions,
+    generate,
+    krl_name,
+)
 from postproc.gcode.machine import load_machine
 from postproc.gcode.parser import parse_file
 from postproc.gcode.toolpath import GcodeToolpath
@@ -195,7 +200,7 @@ def convert_gcode(
 
     settings = settings or Settings()
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
-    gen, tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, **gcode_options)
+    gen, _tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, **gcode_options)
     programs = [parse_text(gen.src, f"{name}.src")]
     if gen.dat is not None:
         programs.append(parse_text(gen.dat, f"{name}.dat"))
@@ -206,8 +211,11 @@ def convert_gcode(
     )
     problems = []
     for p in result.problems:
-        gline = gen.line_map[p.line - 1] if 1 <= p.line <= len(gen.line_map) else 0
-        where = f"KRL line {p.line}" + ("" if gline else ", generated")
+        if not 1 <= p.line <= len(gen.line_map):
+            problems.append(p)  # about the whole program
+            continue
+        gline = gen.line_map[p.line - 1]
+        where = f"KRL line {p.line}" + ("" if gline else ", written by postproc")
         problems.append(dataclasses.replace(p, line=gline or p.line, message=f"{p.message} ({where})"))
     problems.sort(key=lambda p: (p.line, not p.error, p.flag))
     result = dataclasses.replace(result, problems=tuple(problems))

@@ -124,7 +124,7 @@ def evaluate(node, params) -> float:
 
 
 def param_index(value: float) -> int:
-    index = int(round(value))
+    index = round(value)
     if abs(value - index) > 1e-4:
         raise EvalError(f"parameter number {value:g} is not an integer")
     if not 1 <= index < N_PARAMETERS:

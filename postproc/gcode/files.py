@@ -117,8 +117,8 @@ def parse_offsets(spec) -> dict[str, tuple[float, ...]]:
     return out
 
 
-_GCODE_LINE = re.compile(r"^\s*(?:N\d+\s*)?(?:[GgMm]\d+|[XxYyZz][-+.\d])", re.M)
-_KRL_LINE = re.compile(r"^\s*(?:&ACCESS|&REL|DEF\s|DEFDAT\s|DEFFCT\s|END\b|ENDDAT\b|DECL\s|(?:PTP|LIN|CIRC|SPTP|SLIN)\s)", re.M | re.I)
+_GCODE_LINE = re.compile(r"^\s*(?:N\d+\s*)?(?:[GgMm]\d+|[XxYyZz][-+.\d])", re.MULTILINE)
+_KRL_LINE = re.compile(r"^\s*(?:&ACCESS|&REL|DEF\s|DEFDAT\s|DEFFCT\s|END\b|ENDDAT\b|DECL\s|(?:PTP|LIN|CIRC|SPTP|SLIN)\s)", re.MULTILINE | re.IGNORECASE)
 
 
 def is_gcode(path) -> bool:

@@ -19,9 +19,9 @@ is refused with the line and a message saying what.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -341,7 +341,7 @@ class Interpreter:
             if from_file:
                 self.g92[index - 5211] = self.g92_saved[index - 5211]
         elif index == 5220 and from_file:
-            self.cs = max(0, min(8, int(round(value)) - 1))
+            self.cs = max(0, min(8, round(value) - 1))
         elif 5221 <= index <= 5389:
             k, j = divmod(index - 5221, 20)
             if j < 6:
@@ -532,7 +532,7 @@ class Interpreter:
         if cmd == "do":
             return pc + 1
         if cmd == "repeat":
-            count = int(round(self._eval(st.args[0])))
+            count = round(self._eval(st.args[0]))
             counters = ctx.control.setdefault(("repeat", pc), [])
             if count <= 0:
                 return info[1] + 1
@@ -635,12 +635,12 @@ class Interpreter:
             if not math.isfinite(v):
                 raise GcodeError(f"the {letter.upper()} word is not a finite number", word.column)
             if letter == "g":
-                code = int(round(v * 10))
+                code = round(v * 10)
                 if abs(v * 10 - code) > 1e-6:
                     raise GcodeError(f"G{v:g} is not a G-code", word.column)
                 w.g.append((code, word.column))
             elif letter == "m":
-                code = int(round(v))
+                code = round(v)
                 if abs(v - code) > 1e-6:
                     raise GcodeError(f"M{v:g} is not an M-code", word.column)
                 w.m.append((code, word.column))
@@ -691,6 +691,13 @@ class Interpreter:
                 if letter in w.vals:
                     w.vals["_dwell"] = w.vals.pop(letter)
                     w.cols.pop(letter, None)
+        if self.dialect == "marlin" and not w.g and any(code not in (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 30, 60) for code, _ in w.m):
+            for c in block.comments:  # a printer M-code (M201 X1000 ..., M104 S200): its words are its own
+                self._comment(line, c.text)
+            words = {k: v for k, v in w.vals.items()}
+            for code, _ in w.m:
+                self._event("mcode", line, value=float(code), data=(code, words), text=f"M{code}")
+            return
         if self.dialect == "marlin" and "e" in w.vals and any(code == 920 for code, _ in w.g) \
                 and not any(a in w.vals for a in AXES):
             return  # G92 E0: resets the extruder only
@@ -733,7 +740,7 @@ class Interpreter:
             else:  # M61 Q
                 if not w.has("q"):
                     raise GcodeError("M61 needs a Q word (the tool number)", col)
-                self.current_tool = int(round(w.vals["q"]))
+                self.current_tool = round(w.vals["q"])
                 self._event("tool_change", line, value=float(self.current_tool), text=f"M61 Q{self.current_tool}")
         if "spindle" in mcodes:
             code, _ = mcodes["spindle"]
@@ -908,7 +915,7 @@ class Interpreter:
             data = (code, w.get("p"), w.get("q"), w.get("e"), w.get("l"))
             self._event("output", line, value=float(code), data=data, text=f"M{code}")
             return
-        words = {k: v for k, v in w.vals.items() if k not in AXES and k not in "fst"}
+        words = {k: v for k, v in w.vals.items() if k not in AXES and k != "f"}
         self._event("mcode", line, value=float(code), data=(code, words), text=f"M{code}")
 
     def _dwell(self, line: int, w: _Words, col: int) -> None:
@@ -940,7 +947,7 @@ class Interpreter:
             self.tlo = np.zeros(3)
         elif code in (430, 432):
             h = w.get("h")
-            index = self.current_tool if h is None else int(round(h))
+            index = self.current_tool if h is None else round(h)
             if index < 0:
                 raise GcodeError("negative H word", col)
             if index == 0:
@@ -948,8 +955,9 @@ class Interpreter:
             elif index not in self.tools:
                 if self.options.tool_table is not None:
                     raise GcodeError(f"tool {index} is not in the tool table", w.cols.get("h", col))
-                self.warnings.append((line, f"{_gname(code)} H{index}: no tool table given, the tool length offset is 0 "
-                                            "(the TCP given as the tool is the tool tip)"))
+                note = (f"{_gname(code)} H{index}: no tool table given, the tool length offset is 0 "
+                        "(the TCP given as the tool is the tool tip)")
+                self.warnings.append((line, note))
                 entry = ToolEntry()
             else:
                 entry = self.tools[index]
@@ -1013,12 +1021,12 @@ class Interpreter:
         l_word = w.get("l")
         if l_word is None:
             raise GcodeError("G10 needs an L word", col)
-        l_num = int(round(l_word))
+        l_num = round(l_word)
         p = w.get("p")
         if l_num in (2, 20):
             if w.get("r", 0.0) != 0.0:
                 raise GcodeError("G10 L2 R (a rotated coordinate system) is not supported", w.cols["r"])
-            index = self.cs if p is None or int(round(p)) == 0 else int(round(p)) - 1
+            index = self.cs if p is None or round(p) == 0 else round(p) - 1
             if not 0 <= index <= 8:
                 raise GcodeError(f"G10 L{l_num} P{p:g}: P must be 0 to 9", w.cols.get("p", col))
             for j, a in enumerate(AXES):
@@ -1032,7 +1040,7 @@ class Interpreter:
         elif l_num == 1:
             if p is None:
                 raise GcodeError("G10 L1 needs a P word (the tool number)", col)
-            tool = int(round(p))
+            tool = round(p)
             old = self.tools.get(tool, ToolEntry())
             s = self.scale
             self.tools[tool] = ToolEntry(
@@ -1154,7 +1162,7 @@ class Interpreter:
             missing = o1 if not w.has(o1) else o2
             raise GcodeError(f"{missing.upper()} word missing in an absolute-centre arc (G90.1)", col)
         p = w.get("p", 1.0)
-        turns_n = int(round(p))
+        turns_n = round(p)
         if turns_n < 1 or abs(p - turns_n) > 1e-6:
             raise GcodeError("the P word of an arc must be a positive whole number of turns", w.cols.get("p", col))
         cw = code == 20
@@ -1196,9 +1204,9 @@ class Interpreter:
         else:
             r_word = w.vals["r"] * s
         l_word = w.get("l")
-        if l_word is not None and int(round(l_word)) == 0:
+        if l_word is not None and round(l_word) == 0:
             raise GcodeError("cannot do zero repeats of a canned cycle", w.cols["l"])
-        repeat = 1 if l_word is None else int(round(l_word))
+        repeat = 1 if l_word is None else round(l_word)
         if self.motion != code and not w.has(an):
             raise GcodeError(f"{an.upper()} value unspecified in a canned cycle in the {arcs.PLANE_NAMES[self.plane]} plane", col)
         origin = self.origin
@@ -1337,7 +1345,6 @@ class Interpreter:
             col = _first_col(program, int(lines[row]), "xyzabc")
             raise GcodeError("cannot use axis values without a G-code that uses them (no motion mode is active)", col)
         arc = moves & np.isin(filled, (20, 30))
-        linear = moves & ~arc
         problems = []
         if (has_ijk & ~arc).any():
             problems.append((int(np.flatnonzero(has_ijk & ~arc)[0]), "ijk", "{L} word with no G2 or G3 to use it"))
@@ -1699,4 +1706,4 @@ def interpret(program: GProgram, options: Options = Options()) -> GcodeToolpath:
     return Interpreter(program, options).run()
 
 
-__all__ = ["Interpreter", "Options", "ToolEntry", "interpret", "GcodeError"]
+__all__ = ["GcodeError", "Interpreter", "Options", "ToolEntry", "interpret"]

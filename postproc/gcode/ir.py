@@ -14,7 +14,6 @@ Values are in the program's units (mm or inch, degrees), as written.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 import numpy as np
 
@@ -30,7 +29,7 @@ class Num:
 class Param:
     """``#n``, ``#[expr]``, ``##n``: a numbered parameter; ``index`` an expression."""
 
-    index: "Node"
+    index: Node
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,26 +41,26 @@ class NamedParam:
 
 @dataclass(frozen=True, slots=True)
 class Neg:
-    operand: "Node"
+    operand: Node
 
 
 @dataclass(frozen=True, slots=True)
 class BinOp:
     op: str  # '**' '*' '/' 'mod' '+' '-' 'eq' 'ne' 'gt' 'ge' 'lt' 'le' 'and' 'or' 'xor'
-    left: "Node"
-    right: "Node"
+    left: Node
+    right: Node
 
 
 @dataclass(frozen=True, slots=True)
 class Func:
     name: str  # abs acos asin cos exp fix fup ln round sin sqrt tan
-    arg: "Node"
+    arg: Node
 
 
 @dataclass(frozen=True, slots=True)
 class Atan:
-    y: "Node"
-    x: "Node"
+    y: Node
+    x: Node
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,7 +68,7 @@ class Exists:
     name: str
 
 
-Node = Union[Num, Param, NamedParam, Neg, BinOp, Func, Atan, Exists]
+Node = Num | Param | NamedParam | Neg | BinOp | Func | Atan | Exists
 
 # ---------------------------------------------------------------- blocks
 
@@ -157,7 +156,7 @@ class BadLine:
     error: Exception
 
 
-Item = Union[Block, Rows, BadLine]
+Item = Block | Rows | BadLine
 
 # Letters of the WordTable value columns, in order.
 TABLE_LETTERS = ("x", "y", "z", "a", "b", "c", "i", "j", "k", "r", "e", "f")
@@ -179,7 +178,7 @@ class WordTable:
         return int(self.line.shape[0])
 
     @staticmethod
-    def empty() -> "WordTable":
+    def empty() -> WordTable:
         return WordTable(np.zeros(0, np.int64), np.zeros(0, np.int8), np.zeros(0), np.zeros((0, len(TABLE_LETTERS))))
 
     def row_words(self, row: int) -> tuple:

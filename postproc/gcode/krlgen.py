@@ -100,7 +100,7 @@ def krl_name(stem: str) -> str:
 def krl_comment(text: str) -> str:
     """A G-code comment as the text of a KRL ';' comment: ASCII, no control characters."""
     text = unicodedata.normalize("NFKD", text).encode("ascii", "replace").decode()
-    return "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in text).rstrip()
+    return "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in text).strip()
 
 
 @dataclass
@@ -322,6 +322,7 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
     kinds = moves.kind
     speeds = moves.speed
     approached = False
+    last_target = None
 
     def point(text_index: int, txt: list[str]) -> str:
         nonlocal point_no
@@ -355,7 +356,7 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
                 key = f"M{int(ev.value)}"
             values = {"S": None, "T": None, "text": ev.text}
             if kind == "output":
-                code, p, q, e, l_ = ev.data
+                _code, p, q, e, l_ = ev.data
                 values.update({"P": p, "Q": q, "E": e, "L": l_})
             if kind == "mcode":
                 values.update({k.upper(): v for k, v in ev.data[1].items()})
@@ -402,6 +403,9 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
         gl = int(glines[i])
         for j in range(int(first_move[i]), int(first_move[i + 1])):
             kind = int(kinds[j])
+            if kind != 2 and tgt_txt[j] == last_target:
+                continue  # a move to where the robot is (LinuxCNC's "G1" alone, rounding): none in KRL
+            last_target = tgt_txt[j]
             if not approached:
                 out(f"PTP {point(j, tgt_txt)}", gl)  # the approach from home
                 approached = True

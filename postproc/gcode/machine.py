@@ -244,4 +244,4 @@ def _align(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return eye + s[:, None, None] * K + (1 - c)[:, None, None] * (K @ K)
 
 
-__all__ = ["Machine", "RotaryAxis", "THREE_AXIS", "load_machine", "machine_from_dict", "tool_in_workpiece"]
+__all__ = ["THREE_AXIS", "Machine", "RotaryAxis", "load_machine", "machine_from_dict", "tool_in_workpiece"]

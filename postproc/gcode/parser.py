@@ -15,7 +15,12 @@ from functools import lru_cache
 from pathlib import Path
 
 from lark import Lark, Token, Transformer, Tree, v_args
-from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark.exceptions import (
+    UnexpectedCharacters,
+    UnexpectedEOF,
+    UnexpectedInput,
+    UnexpectedToken,
+)
 
 from postproc.errors import InputError
 from postproc.gcode import dialects, fastpath
@@ -36,10 +41,17 @@ from postproc.gcode.ir import (
     Param,
     Rows,
     Setting,
-    WordTable,
     Word,
+    WordTable,
 )
-from postproc.gcode.source import CommentError, Normalized, decode, error_at, normalize, split_lines
+from postproc.gcode.source import (
+    CommentError,
+    Normalized,
+    decode,
+    error_at,
+    normalize,
+    split_lines,
+)
 from postproc.resources import grammar_path
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from postproc.errors import InputError, Span
 from postproc.krl.source import decode  # lossless: UTF-8 or cp1252
 
-__all__ = ["decode", "normalize", "Normalized", "error_at", "split_lines"]
+__all__ = ["Normalized", "decode", "error_at", "normalize", "split_lines"]
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ class Canon:
 
 def run_rs274(path: str | Path, tool_table: str | Path | None = None, timeout: float = 60.0) -> Canon:
     args = [RS274, "-g"] + (["-t", str(tool_table)] if tool_table else []) + [str(path)]
-    proc = subprocess.run(args, capture_output=True, text=True, timeout=timeout, errors="replace")
+    proc = subprocess.run(args, check=False, capture_output=True, text=True, timeout=timeout, errors="replace")
     canon = Canon()
     plane = (0, 1, 2)
     feed = 0.0
@@ -69,9 +69,8 @@ def run_rs274(path: str | Path, tool_table: str | Path | None = None, timeout: f
             canon.tool_offsets.append(float(args_text.split(",")[0].split()[2]))
     # stderr: "executing", then on an error its message and the offending line
     other = [ln.strip() for ln in proc.stderr.splitlines() if ln.strip() and ln.strip() != "executing"]
-    if proc.returncode != 0 and other:
-        # the message, then the offending line; a file without M2 / % at its end is complete
-        if "ended with no percent sign or program end" not in other[0]:
-            canon.error = other[0]
-            canon.accepted = False
+    # the message, then the offending line; a file without M2 / % at its end is complete
+    if proc.returncode != 0 and other and "ended with no percent sign or program end" not in other[0]:
+        canon.error = other[0]
+        canon.accepted = False
     return canon

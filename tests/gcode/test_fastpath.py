@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from postproc.errors import InputError
 from postproc.gcode import fastpath, interpret, parse_file, parse_text

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from postproc.errors import InputError
-from postproc.gcode import Options, ToolEntry, interpret, interpret_file, parse_text, points_csv, write_points_csv
+from postproc.gcode import (
+    Options,
+    ToolEntry,
+    interpret,
+    interpret_file,
+    parse_text,
+    points_csv,
+    write_points_csv,
+)
 from postproc.gcode.dialects import detect_dialect
 from postproc.gcode.files import load_tool_table, load_var_file, parse_offsets
 from tests.conftest import CORPUS, ROOT

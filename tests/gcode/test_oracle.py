@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from postproc.errors import InputError
 from postproc.gcode import Options, interpret, parse_file
@@ -96,7 +97,7 @@ def test_corpus_agrees_with_rs274(path: Path, tool_table: Path) -> None:
 
 @pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.name)
 def test_samples_agree_with_rs274(path: Path, tool_table: Path) -> None:
-    n, ours = compare(path, tool_table)
+    n, _ = compare(path, tool_table)
     assert n > 0
 
 

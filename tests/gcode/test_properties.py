@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import math
 
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from postproc.errors import InputError
 from postproc.gcode.expr import evaluate
@@ -99,7 +100,7 @@ def _render(tree, parent: int = 0, right: bool = False) -> str:
     """Text with brackets only where LinuxCNC's precedence (left associative) needs them."""
     op, *args = tree
     if op == "num":
-        return repr(args[0]) if args[0] >= 0 else f"[0-{repr(-args[0])}]"
+        return repr(args[0]) if args[0] >= 0 else f"[0-{-args[0]!r}]"
     p = PRECEDENCE[op]
     text = f"{_render(args[0], p)} {op} {_render(args[1], p, True)}"
     if p < parent or (right and p == parent):

@@ -1,0 +1,105 @@
+"""convert_gcode end to end: outputs, refusals at G-code lines, the report, option errors,
+and the detection of G-code files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from postproc.errors import InputError
+from postproc.gcode import convert_gcode, generate_krl, is_gcode
+from postproc.krl import parse_file as parse_krl_file
+from tests.conftest import CORPUS, ROOT
+
+SAMPLE = ROOT / "samples" / "gcode" / "demo_part.ngc"
+ROBOT = "kuka_kr210_2"
+TOOL = "300,0,0,0,0,0"
+BASE = "1800,0,700,0,0,0"
+
+
+def test_convert_writes_a_krl_program(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    report = tmp_path / "r.json"
+    result = convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=out, report=report)
+    assert result.status == "written" and result.exit_code == 0
+    assert result.program_path == str(SAMPLE)
+    assert [Path(p).name for p in result.outputs] == ["demo_part.src"]
+    program = parse_krl_file(out / "demo_part.src")
+    assert program.motion_count() == len(result.toolpath)
+    text = (out / "demo_part.src").read_text()
+    assert "S 'B" in text  # the pipeline wrote S and T on the PTP approach
+    doc = json.loads(report.read_text())
+    assert doc["program"] == str(SAMPLE) and doc["summary"]["status"] == "written"
+
+
+def test_refusal_names_the_gcode_lines(tmp_path: Path) -> None:
+    report = tmp_path / "r.json"
+    result = convert_gcode(SAMPLE, ROBOT, tool=TOOL, base="3500,0,700,0,0,0", outdir=tmp_path / "out", report=report)
+    assert result.status == "refused" and result.exit_code == 1
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+    lines = SAMPLE.read_text().splitlines()
+    for p in result.errors:
+        assert "KRL line" in p.message
+        assert 1 <= p.line <= len(lines) and lines[p.line - 1].strip()
+    doc = json.loads(report.read_text())
+    assert doc["summary"]["status"] == "refused" and doc["problems"][0]["line"] == result.problems[0].line
+
+
+def test_check_only_writes_nothing(tmp_path: Path) -> None:
+    result = convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / "out", write=False)
+    assert result.status == "checked" and not (tmp_path / "out").exists()
+
+
+def test_existing_outputs_need_force(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=out)
+    with pytest.raises(InputError, match="--force"):
+        convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=out)
+    assert convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=out, force=True).status == "written"
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"tool": None}, "needs --tool"),
+    ({"base": None}, "needs --base"),
+    ({"dialect": "heidenhain"}, "dialect must be one of"),
+    ({"spindle": "fast"}, "unknown G-code option"),
+    ({"orientation": "0,90"}, "orientation"),
+    ({"name": "1BAD"}, "not a KRL module name"),
+])
+def test_option_errors(tmp_path: Path, kwargs, message) -> None:
+    args = {"tool": TOOL, "base": BASE}
+    args.update(kwargs)
+    with pytest.raises(InputError) as info:
+        convert_gcode(SAMPLE, ROBOT, outdir=tmp_path, **args)
+    assert message in info.value.message
+
+
+def test_interpretation_errors_carry_the_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.nc"
+    bad.write_text("G21\nG0 X1\nG41 D2\n")
+    with pytest.raises(InputError) as info:
+        convert_gcode(bad, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / "o")
+    assert info.value.render().startswith(f"{bad}:3:1: error: G41")
+
+
+def test_generate_krl_options() -> None:
+    gen, _, name = generate_krl(SAMPLE, ROBOT, tool=TOOL, base=BASE, home="0,-100,100,0,30,0", name="PART_A")
+    assert name == "PART_A" and gen.src.splitlines()[2] == "DEF PART_A( )"
+    assert "PTP {A1 0, A2 -100, A3 100, A4 0, A5 30, A6 0}" in gen.src
+
+
+def test_is_gcode(tmp_path: Path) -> None:
+    assert is_gcode(SAMPLE) and is_gcode("part.TAP") and is_gcode("x.mpf")
+    assert not is_gcode(ROOT / "samples" / "cone_spiral.src")
+    odd = tmp_path / "program.txt"
+    odd.write_text("%\nG21 G90\nG0 X1 Y2\nG1 Z-1 F100\nM30\n")
+    assert is_gcode(odd)
+    krl = tmp_path / "prog.txt"
+    krl.write_text("DEF prog( )\nPTP {A1 0}\nLIN {X 1}\nEND\n")
+    assert not is_gcode(krl)
+    for path in (CORPUS / "gcode").iterdir():
+        assert is_gcode(path), path.name
+    for path in (CORPUS / "krl").iterdir():
+        assert not is_gcode(path), path.name
