@@ -21,6 +21,13 @@ from postproc.krl.ir import MASK_S, MASK_T, N_SLOTS, ST_MAX
 
 MIN_LINES = 2000  # below this the line-by-line path is as fast
 MAX_DIGITS = 15
+_CLASS = np.zeros(256, dtype=np.uint8)
+_CLASS[ord("0") : ord("9") + 1] = 1
+_CLASS[ord(".")] = 2
+_CLASS[ord("A") : ord("Z") + 1] = 4
+_CLASS[ord("a") : ord("z") + 1] = 4
+_CLASS[ord("_")] = 4
+_CLASS[ord("$")] = 4
 SKELETON_WIDTH = 128  # longer skeletons go to the line-by-line path
 
 
@@ -42,34 +49,33 @@ def scan(text: str, line_scanner):
     line_end = np.concatenate((nl, [n])).astype(np.int64)
     n_lines = line_start.size
 
-    isdig = (b >= 48) & (b <= 57)
-    isdot = b == 46
-    numch = isdig | isdot
-    low = b | 32
-    isalpha = (low >= 97) & (low <= 122)
-    isident = isalpha | isdig | (b == 95) | (b == 36)
-    prev_numch = np.concatenate(([False], numch[:-1]))
-    prev_ident = np.concatenate(([False], isident[:-1]))
-    next_numch = np.concatenate((numch[1:], [False]))
+    # one table lookup classifies every byte: 1 digit, 2 dot, 4 other name char (letters, _, $)
+    cls = _CLASS[b]
+    numch = (cls & 3) != 0
     # runs of [0-9.]: one start and one end each, in order; a run that starts inside a
     # name ("E1", "B010") is not a number token
-    run_starts = np.flatnonzero(numch & ~prev_numch)
-    run_ends = np.flatnonzero(numch & ~next_numch) + 1
-    is_token = ~prev_ident[run_starts]
+    edge = numch[1:] != numch[:-1]
+    run_starts = np.flatnonzero(edge & numch[1:]) + 1
+    run_ends = np.flatnonzero(edge & numch[:-1]) + 1
+    if numch[0]:
+        run_starts = np.concatenate(([0], run_starts))
+    if numch[-1]:
+        run_ends = np.concatenate((run_ends, [n]))
+    before = run_starts - 1
+    prev_cls = np.where(before >= 0, cls[np.maximum(before, 0)], 0)
+    is_token = (prev_cls & 5) == 0  # not after a letter or digit of a name
     starts = run_starts[is_token]
     ends = run_ends[is_token].astype(np.int64)
     # optional sign directly before the run, itself not after a name or number char
-    sign_pos = starts - 1
-    has_sign = np.zeros(starts.size, dtype=bool)
-    ok_pos = sign_pos >= 0
-    sp = sign_pos[ok_pos]
-    is_sign = (b[sp] == 45) | (b[sp] == 43)
-    before_sign_ok = np.ones(sp.size, dtype=bool)
+    sp = starts - 1
+    sign_byte = b[np.maximum(sp, 0)]
+    is_sign = (sp >= 0) & ((sign_byte == 45) | (sign_byte == 43))
     sp2 = sp - 1
-    inside = sp2 >= 0
-    before_sign_ok[inside] = ~(isident[sp2[inside]] | isdot[sp2[inside]])
-    has_sign[np.flatnonzero(ok_pos)] = is_sign & before_sign_ok
+    before_sign = np.where(sp2 >= 0, cls[np.maximum(sp2, 0)], 0)
+    has_sign = is_sign & ((before_sign & 7) == 0)
     tok_start = np.where(has_sign, starts - 1, starts)
+    isdot = (cls & 2) != 0
+    isdig = (cls & 1) != 0
 
     # token content: digits and at most one dot; an exponent or a long mantissa declines the line
     dot_pos = np.flatnonzero(isdot)
@@ -84,10 +90,13 @@ def scan(text: str, line_scanner):
     declined_line[tok_line[odd]] = True
 
     # skeleton bytes: every token becomes '#'
-    marks = np.zeros(n + 1, dtype=np.int8)
-    marks[tok_start] = 1
-    marks[ends] -= 1
-    in_tok = np.cumsum(marks[:-1], dtype=np.int8) > 0
+    # chars inside tokens: the [0-9.] runs, less the runs inside names, plus the signs
+    in_tok = numch.copy()
+    ns, ne = run_starts[~is_token], run_ends[~is_token]
+    if ns.size:
+        lens = ne - ns
+        in_tok[np.repeat(ns, lens) + (np.arange(lens.sum()) - np.repeat(np.cumsum(lens) - lens, lens))] = False
+    in_tok[tok_start[has_sign]] = True
     keep = ~in_tok
     keep[tok_start] = True
     skel = b.copy()
@@ -216,7 +225,7 @@ def _token_values(b: np.ndarray, tok_start: np.ndarray, ends: np.ndarray, in_tok
 
     if tok_start.size == 0:
         return np.zeros(0)
-    buf = np.where(in_tok, b, 32).astype(np.uint8)
+    buf = np.where(in_tok, b, np.uint8(32))
     if odd.any():
         o_start, o_end = tok_start[odd], ends[odd]
         marks = np.zeros(b.size + 1, dtype=np.int8)
