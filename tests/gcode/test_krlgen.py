@@ -204,3 +204,16 @@ def test_options_are_checked() -> None:
         krl("G21 G0 X1\nM2\n", arcs="spline")
     with pytest.raises(InputError):
         krl("G21 G0 X1\nM2\n", chord_mm=0)
+
+
+def test_tool_vectors_from_the_program() -> None:
+    """A machine with ``tool_vector = true``: I J K on G0/G1 give the tool direction."""
+    machine = {"tool_vector": True, "tcp": True, "name": "vectors"}
+    gen, tp = krl("G21 G0 X0 Y0 Z10 I0 J0 K1\nG1 Z0 F300\nG1 X5 I0 J-0.5 K0.866025\nM2\n", machine=machine)
+    assert tp.tool_axis is not None and np.allclose(tp.tool_axis[2], [0, -0.5, 0.866025])
+    frames = [m[1][0] for m in motions(gen.src)]
+    assert np.allclose(frames[0][3:], [0, 90, 0], atol=1e-3) and np.allclose(frames[1][3:], [0, 90, 0], atol=1e-3)
+    # tilted by 30 degrees about X: the TOOL's X axis (working direction) is -(0, -0.5, 0.866)
+    a, b, _ = np.radians(frames[2][3:])
+    x_axis = np.array([math.cos(a) * math.cos(b), math.sin(a) * math.cos(b), -math.sin(b)])
+    assert np.allclose(x_axis, [0, 0.5, -0.866025], atol=1e-3)
