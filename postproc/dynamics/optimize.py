@@ -169,7 +169,7 @@ def optimize_placement(robot, toolpath, configuration, series, bounds: Bounds, s
     else:
         run(x0)
         message = "every bound is fixed: one placement evaluated"
-    valid = [(val, key, res) for key, (val, res) in cache.items() if val < PENALTY]
+    valid = [(val, key, res) for key, (val, res) in cache.items() if val < PENALTY and bounds.contains(key)]
     if valid:
         # the given placement wins ties; then the nearest to it, for a stable answer
         val, key, res = min(valid, key=lambda t: (t[0], 0 if t[2].placement.is_identity else 1, float(np.hypot(t[1][0], t[1][1])), abs(t[1][2]), t[1]))

@@ -260,7 +260,7 @@ def study(robot, toolpath: Toolpath, configuration: Configuration, series: Torqu
 @dataclass(frozen=True)
 class Trend:
     """Whether a joint's torque range falls as the workpiece comes closer to the robot:
-    ``verdict`` 'falls', 'rises', 'mixed' or 'n/a'; ``ranges`` and ``distances`` sorted by
+    ``verdict`` 'falls', 'rises', 'mixed' (not monotonic), 'flat' or 'n/a'; ``ranges`` and ``distances`` sorted by
     distance, nearest first."""
 
     joint: str
@@ -282,7 +282,9 @@ def closer_trend(results: list[PlacementResult], joint_names, joints=(0, 1, 2)) 
             out.append(Trend(joint_names[j], "n/a", d, rng))
             continue
         steps = np.diff(rng)  # nearest first: falls-as-closer means ranges grow with distance
-        if (steps > 0).all():
+        if np.ptp(rng) <= 1e-9 * max(abs(v) for v in rng):
+            verdict = "flat"
+        elif (steps > 0).all():
             verdict = "falls"
         elif (steps < 0).all():
             verdict = "rises"
