@@ -180,7 +180,7 @@ def test_path_control_and_tool_lengths() -> None:
 def test_rotary_words_need_a_machine_definition() -> None:
     with pytest.raises(InputError) as info:
         krl("G21 G0 X0\nG1 A10 F100\nM2\n")
-    assert "t.ngc:2:" in info.value.message and "machine definition" in info.value.message
+    assert info.value.span.line == 2 and "machine definition" in info.value.message
 
 
 def test_five_axis_targets_through_the_machine() -> None:
