@@ -14,9 +14,23 @@ Modules: ``forces`` (reading the log), ``align`` (where each sample lies on the 
 
 from __future__ import annotations
 
-from postproc.dynamics.align import ALIGNMENTS, Alignment, Window, align, parse_lines, window_of
+from postproc.dynamics.align import (
+    ALIGNMENTS,
+    Alignment,
+    Window,
+    align,
+    parse_lines,
+    window_of,
+)
 from postproc.dynamics.forces import FRAMES, MOMENT_POINTS, ForceLog, read_force_log
-from postproc.dynamics.optimize import Bounds, OptimizeResult, objective, optimize_placement, parse_bounds, parse_weights
+from postproc.dynamics.optimize import (
+    Bounds,
+    OptimizeResult,
+    objective,
+    optimize_placement,
+    parse_bounds,
+    parse_weights,
+)
 from postproc.dynamics.placement import (
     Placement,
     PlacementResult,
@@ -29,12 +43,43 @@ from postproc.dynamics.placement import (
     workpiece_origin,
 )
 from postproc.dynamics.series import TorqueSeries, torque_series
-from postproc.dynamics.wrench import joint_torques, move_wrench, rotate_wrench, torque_stats
+from postproc.dynamics.wrench import (
+    joint_torques,
+    move_wrench,
+    rotate_wrench,
+    torque_stats,
+)
 
 __all__ = [
-    "ALIGNMENTS", "Alignment", "Bounds", "FRAMES", "ForceLog", "MOMENT_POINTS", "OptimizeResult", "Placement",
-    "PlacementResult", "TorqueSeries", "Trend", "Window", "align", "closer_trend", "evaluate_placement",
-    "joint_torques", "move_wrench", "objective", "optimize_placement", "parse_bounds", "parse_lines",
-    "parse_placements", "parse_weights", "read_force_log", "rotate_wrench", "shifted_toolpath", "study",
-    "torque_series", "torque_stats", "window_of", "workpiece_origin",
+    "ALIGNMENTS",
+    "FRAMES",
+    "MOMENT_POINTS",
+    "Alignment",
+    "Bounds",
+    "ForceLog",
+    "OptimizeResult",
+    "Placement",
+    "PlacementResult",
+    "TorqueSeries",
+    "Trend",
+    "Window",
+    "align",
+    "closer_trend",
+    "evaluate_placement",
+    "joint_torques",
+    "move_wrench",
+    "objective",
+    "optimize_placement",
+    "parse_bounds",
+    "parse_lines",
+    "parse_placements",
+    "parse_weights",
+    "read_force_log",
+    "rotate_wrench",
+    "shifted_toolpath",
+    "study",
+    "torque_series",
+    "torque_stats",
+    "window_of",
+    "workpiece_origin",
 ]

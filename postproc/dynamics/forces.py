@@ -80,7 +80,7 @@ class ForceLog:
         """(M, 6): force (N), moment (N·m)."""
         return np.concatenate([self.force, self.moment], axis=1)
 
-    def with_frame(self, frame: str, moments_at: str | None = None) -> "ForceLog":
+    def with_frame(self, frame: str, moments_at: str | None = None) -> ForceLog:
         return ForceLog(self.t, self.force, self.moment, frame, moments_at or self.moments_at, self.has_moments, self.source)
 
 

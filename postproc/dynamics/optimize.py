@@ -24,7 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from postproc.check import CheckSettings
-from postproc.dynamics.placement import Placement, PlacementResult, evaluate_placement, workpiece_origin
+from postproc.dynamics.placement import (
+    DEFAULT_CHECK,
+    Placement,
+    PlacementResult,
+    evaluate_placement,
+    workpiece_origin,
+)
 from postproc.errors import InputError
 
 OBJECTIVES = ("max", "sum")
@@ -119,7 +125,7 @@ class OptimizeResult:
         return self.best_value < self.given_value and not self.best.placement.is_identity
 
 
-def optimize_placement(robot, toolpath, configuration, series, bounds: Bounds, settings: CheckSettings = CheckSettings(),
+def optimize_placement(robot, toolpath, configuration, series, bounds: Bounds, settings: CheckSettings = DEFAULT_CHECK,
                        weights: np.ndarray | None = None, kind: str = "max", maxiter: int = 20, popsize: int = 6,
                        seed: int = 0, given: PlacementResult | None = None) -> OptimizeResult:
     """Search the placement within ``bounds``; see the module docstring."""
@@ -172,7 +178,7 @@ def optimize_placement(robot, toolpath, configuration, series, bounds: Bounds, s
     valid = [(val, key, res) for key, (val, res) in cache.items() if val < PENALTY and bounds.contains(key)]
     if valid:
         # the given placement wins ties; then the nearest to it, for a stable answer
-        val, key, res = min(valid, key=lambda t: (t[0], 0 if t[2].placement.is_identity else 1, float(np.hypot(t[1][0], t[1][1])), abs(t[1][2]), t[1]))
+        val, _, res = min(valid, key=lambda t: (t[0], 0 if t[2].placement.is_identity else 1, float(np.hypot(t[1][0], t[1][1])), abs(t[1][2]), t[1]))
         best = res
         best_value = val
     else:

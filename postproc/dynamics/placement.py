@@ -31,7 +31,12 @@ import numpy as np
 from postproc.cell import Frame
 from postproc.check import CheckResult, CheckSettings, check
 from postproc.configure import Configuration, ConfigureSettings, Problem, configure
-from postproc.dynamics.series import TorqueSeries, base_transforms, tcp_jacobians, tool_transforms
+from postproc.dynamics.series import (
+    TorqueSeries,
+    base_transforms,
+    tcp_jacobians,
+    tool_transforms,
+)
 from postproc.dynamics.wrench import joint_torques, rotate_wrench, torque_stats
 from postproc.errors import InputError
 from postproc.kinematics.frames import rot_z, xyzabc_from_pose
@@ -39,6 +44,7 @@ from postproc.toolpath import FLAG_ELBOW, FLAG_SHOULDER, FLAG_WRIST, Toolpath
 
 TWO_PI = 2.0 * math.pi
 SINGULAR_FLAGS = FLAG_WRIST | FLAG_SHOULDER | FLAG_ELBOW
+DEFAULT_CHECK = CheckSettings()
 
 
 @dataclass(frozen=True)
@@ -194,7 +200,7 @@ def _nan_stats(n: int) -> dict[str, np.ndarray]:
 
 
 def evaluate_placement(robot, toolpath: Toolpath, configuration: Configuration, series: TorqueSeries,
-                       placement: Placement, settings: CheckSettings = CheckSettings(),
+                       placement: Placement, settings: CheckSettings = DEFAULT_CHECK,
                        origin: np.ndarray | None = None) -> PlacementResult:
     """Configure and check the toolpath at ``placement``, then the torques of the force samples."""
     n = robot.n_axes
@@ -251,7 +257,7 @@ def evaluate_placement(robot, toolpath: Toolpath, configuration: Configuration, 
 
 
 def study(robot, toolpath: Toolpath, configuration: Configuration, series: TorqueSeries, placements: list[Placement],
-          settings: CheckSettings = CheckSettings()) -> list[PlacementResult]:
+          settings: CheckSettings = DEFAULT_CHECK) -> list[PlacementResult]:
     """:func:`evaluate_placement` for each placement, in order."""
     o = workpiece_origin(toolpath)
     return [evaluate_placement(robot, toolpath, configuration, series, p, settings, o) for p in placements]

@@ -13,7 +13,12 @@ import numpy as np
 
 from postproc.dynamics.align import Alignment, Window, align, window_of
 from postproc.dynamics.forces import ForceLog
-from postproc.dynamics.wrench import joint_torques, move_wrench, rotate_wrench, torque_stats
+from postproc.dynamics.wrench import (
+    joint_torques,
+    move_wrench,
+    rotate_wrench,
+    torque_stats,
+)
 from postproc.errors import InputError
 from postproc.kinematics import pose_from_xyzabc
 

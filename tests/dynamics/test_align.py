@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from postproc.dynamics import ForceLog, align, parse_lines, read_force_log, torque_series, window_of
+from postproc.dynamics import (
+    ForceLog,
+    align,
+    parse_lines,
+    read_force_log,
+    torque_series,
+    window_of,
+)
 from postproc.dynamics.align import path_length
 from postproc.dynamics.series import base_transforms
 from postproc.errors import InputError

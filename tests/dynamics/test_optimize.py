@@ -10,7 +10,14 @@ import pytest
 
 from postproc.check import check
 from postproc.configure import configure
-from postproc.dynamics import Bounds, objective, optimize_placement, parse_bounds, parse_weights, shifted_toolpath
+from postproc.dynamics import (
+    Bounds,
+    objective,
+    optimize_placement,
+    parse_bounds,
+    parse_weights,
+    shifted_toolpath,
+)
 from postproc.errors import InputError
 from postproc.toolpath import FLAG_ELBOW, FLAG_SHOULDER, FLAG_WRIST
 from tests.dynamics.helpers import cone, cone_series
@@ -37,7 +44,7 @@ def test_parse_bounds_and_weights():
 
 
 def test_optimum_is_no_worse_than_the_given_placement_and_valid():
-    robot, toolpath, configuration, _ = cone()
+    robot, toolpath, _, _ = cone()
     opt = _search()
     assert opt.given.valid and opt.given_value == pytest.approx(np.abs(cone_series().tau[:, :3]).max())
     assert opt.best_value <= opt.given_value

@@ -9,7 +9,14 @@ from functools import cache
 import numpy as np
 import pytest
 
-from postproc.dynamics import Placement, closer_trend, evaluate_placement, parse_placements, study, workpiece_origin
+from postproc.dynamics import (
+    Placement,
+    closer_trend,
+    evaluate_placement,
+    parse_placements,
+    study,
+    workpiece_origin,
+)
 from postproc.dynamics.series import tcp_jacobians, tool_transforms
 from postproc.dynamics.wrench import joint_torques
 from postproc.errors import InputError
@@ -43,9 +50,10 @@ def test_rotation_is_about_the_vertical_through_the_workpiece_origin():
 def test_a_shifted_placement_is_the_program_with_its_base_written_shifted(tmp_path):
     """Independent of the study's mechanics: the sample with $BASE X 1807.5 written in the
     program gives the joints the study finds for X-625 (configure), and the same check."""
+    from postproc.check import check
     from postproc.pipeline import prepare
 
-    robot, toolpath, configuration, _ = cone()
+    robot = cone()[0]
     text = SAMPLE.read_bytes().replace(b"$BASE = {X 2432.5,", b"$BASE = {X 1807.5,")
     assert text != SAMPLE.read_bytes()
     (tmp_path / "cone_spiral.src").write_bytes(text)
@@ -54,6 +62,11 @@ def test_a_shifted_placement_is_the_program_with_its_base_written_shifted(tmp_pa
     res = _study()[0]
     assert res.placement == Placement(-625.0) and res.ok
     np.testing.assert_allclose(res.configuration.joints, cfg2.joints, atol=1e-9)
+    chk2 = check(robot, tp2, cfg2)  # the samples along every motion are in the moved BASE too
+    assert res.check.samples == chk2.samples > 0
+    np.testing.assert_array_equal(res.check.flags, chk2.flags)
+    np.testing.assert_allclose(res.check.wrist_deg, chk2.wrist_deg, atol=1e-9, equal_nan=True)
+    np.testing.assert_allclose(res.check.limit_margin_deg, chk2.limit_margin_deg, atol=1e-9, equal_nan=True)
     np.testing.assert_allclose(np.asarray(res.base_origin), [1807.5, 0.0, 300.0])
 
 
