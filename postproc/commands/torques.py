@@ -301,8 +301,11 @@ def _outputs(args) -> list[Path]:
     if len(set(resolved)) != len(resolved):
         raise InputError("-o, --table and --report must name different files")
     inputs = {Path(args.program).resolve(), Path(args.forces).resolve()}
-    src = Path(args.program)
-    inputs |= {c.resolve() for c in src.parent.glob(src.stem + ".*")} if src.parent.is_dir() else set()
+    from postproc.pipeline import find_dat
+
+    dat = find_dat(Path(args.program)) if Path(args.program).parent.is_dir() else None
+    if dat is not None:
+        inputs.add(dat.resolve())
     for p, rp in zip(outs, resolved):
         if rp in inputs:
             raise InputError(f"the output {p} would overwrite an input: choose another name")

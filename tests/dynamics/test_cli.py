@@ -92,6 +92,14 @@ def test_existing_outputs_inputs_and_option_errors(tmp_path, capsys):
     assert "use --force" in capsys.readouterr().err and out.read_text() == "keep"
     assert main([*args, "-o", str(FORCES)]) == 2
     assert "overwrite an input" in capsys.readouterr().err
+    copy = tmp_path / "prog"
+    copy.mkdir()
+    for suffix in (".src", ".dat"):
+        shutil.copy(SAMPLE.with_suffix(suffix), copy / f"cone_spiral{suffix}")
+    for target in ("cone_spiral.dat", "cone_spiral.src"):  # not even with --force
+        assert main(["torques", str(copy / "cone_spiral.src"), *args[2:], "-o", str(copy / target), "--force"]) == 2
+        assert "overwrite an input" in capsys.readouterr().err
+    shutil.rmtree(copy)
     assert main([*args, "-o", str(tmp_path / "a.csv"), "--table", str(tmp_path / "a.csv"), "--placements", "0,0,0"]) == 2
     assert main([*args, "-o", str(tmp_path / "a.csv"), "--table", str(tmp_path / "b.csv")]) == 2
     assert "--table needs" in capsys.readouterr().err
