@@ -168,7 +168,6 @@ def _arc_points(p0, pa, p1, t):
 
 
 def check(robot, toolpath: Toolpath, config: Configuration, settings: CheckSettings = CheckSettings()) -> CheckResult:
-    n = len(toolpath)
     flags, wrist, shoulder, elbow, margin = _measures(robot, config.joints, settings)
     # joint targets need no inverse kinematics: their singularity measures are information only
     flags[toolpath.is_joint] &= ~(FLAG_WRIST | FLAG_SHOULDER | FLAG_ELBOW)

@@ -19,8 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from postproc.errors import EXIT_FINDINGS, EXIT_OK, InputError
-from postproc.kinematics import pose_from_xyzabc
-from postproc.krl.ir import MOTION_KINDS
 from postproc.timing import TimingStatus, time_parameterize
 from postproc.timing.inputs import timing_inputs
 

@@ -70,12 +70,9 @@ def gcode_parser() -> Lark:
 
 def parse_file(path: str | Path, *, use_fast_path: bool = True) -> GProgram:
     """Read and parse a G-code file (raises InputError when it cannot be read)."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    return parse_bytes(data, str(path), use_fast_path=use_fast_path)
+    from postproc.krl.source import read_bytes
+
+    return parse_bytes(read_bytes(path), str(path), use_fast_path=use_fast_path)
 
 
 def parse_bytes(data: bytes, path: str = "<input>", *, use_fast_path: bool = True) -> GProgram:

@@ -75,7 +75,6 @@ def scan(text: str, line_scanner):
     has_sign = is_sign & ((before_sign & 7) == 0)
     tok_start = np.where(has_sign, starts - 1, starts)
     isdot = (cls & 2) != 0
-    isdig = (cls & 1) != 0
 
     # token content: digits and at most one dot; an exponent or a long mantissa declines the line
     dot_pos = np.flatnonzero(isdot)

@@ -67,14 +67,9 @@ def krl_parser() -> Lark:
 
 def parse_file(path: str | Path, *, use_fast_path: bool = True) -> Program:
     """Read and parse a KRL file; raises ``KRLSyntaxError`` (or ``InputError``) with file:line:col."""
-    from postproc.errors import InputError
+    from postproc.krl.source import read_bytes
 
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    return parse_bytes(data, str(path), use_fast_path=use_fast_path)
+    return parse_bytes(read_bytes(path), str(path), use_fast_path=use_fast_path)
 
 
 def parse_bytes(data: bytes, path: str = "<input>", *, use_fast_path: bool = True) -> Program:
@@ -415,7 +410,7 @@ class _Builder:
     def _st_fast_run(self, node):
         assert self.fast is not None
         start_src = self._src(node.children[0].start_pos)
-        starts, ends, items = self.fast.line_starts, self.fast.line_ends, self.fast.items
+        starts, items = self.fast.line_starts, self.fast.items
         i = self.fast_rows_used
         assert starts[i] == start_src, "fast run out of step with the grammar"
         stop = self._run_stop(i)

@@ -20,6 +20,18 @@ def decode(data: bytes) -> tuple[str, str]:
         return data.decode(CP1252, errors="surrogateescape"), CP1252
 
 
+def read_bytes(path) -> bytes:
+    """The bytes of a program file; an unreadable file is an InputError (exit 2), not a traceback."""
+    from pathlib import Path
+
+    from postproc.errors import InputError
+
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+
+
 def encode(text: str, encoding: str) -> bytes:
     """The bytes of ``text`` in the file's encoding; the inverse of ``decode``.
 
