@@ -169,3 +169,67 @@ def write_html(report: dict, outdir: str | Path, source_text: str | None = None)
     target = Path(outdir) / "report.html"
     write_atomically({target: render_html(report, source_text).encode()})
     return target
+
+
+def render_torques_html(report: dict, torques_csv: str | Path | None = None) -> str:
+    """The page of a ``postproc torques --report R.json`` report: torques per joint along the
+    path, torque ranges per joint per placement, and seed 001's comparison."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figs: list[tuple[str, str]] = []
+    if torques_csv is not None and Path(torques_csv).is_file():
+        import pandas as pd
+
+        df = pd.read_csv(torques_csv)
+        fig, ax = plt.subplots(figsize=(9, 3.2))
+        for j in range(1, 7):
+            if f"tau{j}" in df:
+                ax.plot(df["t"], df[f"tau{j}"], lw=0.7, label=f"A{j}")
+        ax.set_xlabel("t s")
+        ax.set_ylabel("process torque N·m")
+        ax.legend(fontsize=7, ncol=6)
+        figs.append(("Process torques per joint along the path (given placement)", _png(fig)))
+    rows = [p for p in report.get("placements", []) if p.get("status") == "ok"]
+    if rows:
+        axes_names = list(rows[0]["torques"]["range"].keys())
+        fig, ax = plt.subplots(figsize=(9, 3.2))
+        width = 0.8 / len(rows)
+        for k, p in enumerate(rows):
+            ax.bar(np.arange(len(axes_names)) + k * width, [p["torques"]["range"][a] for a in axes_names], width,
+                   label=f"{p['label']} ({p['distance_mm']:.0f} mm)")
+        ax.set_xticks(np.arange(len(axes_names)) + 0.4 - width / 2, axes_names)
+        ax.set_ylabel("torque range N·m")
+        ax.legend(fontsize=7)
+        figs.append(("Torque range per joint per placement", _png(fig)))
+    table = ["<table><tr><th>placement</th><th>status</th><th>distance mm</th>"
+             + "".join(f"<th>{html.escape(a)} range N·m</th>" for a in (rows[0]["torques"]["range"] if rows else {})) + "</tr>"]
+    for p in report.get("placements", []):
+        ranges = p.get("torques", {}).get("range", {}) if p.get("status") == "ok" else {}
+        dist = f"{p['distance_mm']:.1f}" if p.get("distance_mm") is not None else "–"
+        table.append(f"<tr><td>{html.escape(str(p['label']))}</td><td>{html.escape(str(p['status']))}</td><td>{dist}</td>"
+                     + "".join(f"<td>{v:.2f}</td>" for v in ranges.values()) + "</tr>")
+    table.append("</table>")
+    seed = report.get("seed_001", {})
+    verdicts = "".join(
+        f"<li>{html.escape(a['axis'])}: {html.escape(a['verdict'])} as the workpiece comes closer; "
+        f"{'agrees' if a['agrees'] else 'does not agree'} with seed 001</li>" for a in seed.get("axes", [])
+    )
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        f"<title>postproc torques: {html.escape(report['program'])}</title>",
+        "<style>body{font-family:sans-serif;margin:2em;max-width:1100px} table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:3px 6px;font-size:13px} img{max-width:100%}</style></head><body>",
+        f"<h1>Joint torques: {html.escape(report['program'])}</h1>",
+        f"<p>robot <b>{html.escape(report.get('robot_name', report['robot']))}</b>; {report['points']} points; "
+        f"cycle time {report.get('cycle_time_s', 0):.1f} s</p>",
+    ]
+    for title, data in figs:
+        parts.append(f"<h2>{html.escape(title)}</h2><img alt='{html.escape(title)}' src='{data}'>")
+    parts += ["<h2>Placements</h2>", "".join(table)]
+    if seed:
+        parts += [f"<h2>Against seed 001</h2><p>{html.escape(seed.get('claim', ''))}</p><ul>{verdicts}</ul>"]
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"

@@ -64,3 +64,15 @@ def test_screenshot_is_not_blank(page: Path, tmp_path: Path) -> None:
     # not blank: many distinct colours, and not one flat colour
     assert np.std(img[..., :3]) > 0.02
     assert len(np.unique((img[..., :3] * 255).astype(int).reshape(-1, 3)[::97], axis=0)) > 20
+
+
+def test_torque_report_page(tmp_path: Path) -> None:
+    for name in ("cone_spiral.src", "cone_spiral.dat", "cone_spiral_forces.csv"):
+        shutil.copy2(SAMPLES / name, tmp_path / name)
+    code = main(["torques", str(tmp_path / "cone_spiral.src"), "--robot", "kuka_kr210_2", "--forces", str(tmp_path / "cone_spiral_forces.csv"),
+                 "--align", "fraction", "--placements", "-625,0,0;0,0,0", "--report", str(tmp_path / "t.json"), "-o", str(tmp_path / "t.csv")])
+    assert code == 0
+    assert main(["report", str(tmp_path / "t.json"), "-o", str(tmp_path / "html")]) == 0
+    text = (tmp_path / "html" / "report.html").read_text()
+    assert text.count("<img") == 2 and "Torque range per joint per placement" in text
+    assert "agrees with seed 001" in text or "does not agree with seed 001" in text

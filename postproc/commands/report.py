@@ -27,6 +27,17 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not a JSON report: {exc}") from None
+    if isinstance(report, dict) and "placements" in report and "torques" in report:
+        from postproc.htmlreport import render_torques_html
+        from postproc.pipeline import write_atomically
+
+        csv_path = Path(report.get("output", ""))
+        if not csv_path.is_absolute():
+            csv_path = path.parent / csv_path
+        target = Path(args.outdir) / "report.html"
+        write_atomically({target: render_torques_html(report, csv_path if csv_path.is_file() else None).encode()})
+        print(f"wrote {target}")
+        return 0
     if not isinstance(report, dict) or report.get("format") != 1 or "motions" not in report:
         raise InputError(f"{path}: not a postproc report (format 1)")
     program = Path(args.program or report.get("program", ""))
