@@ -29,6 +29,24 @@ def _frame(frame) -> dict:
     return {"xyzabc": [_r(v) for v in frame.xyzabc], "source": frame.source}
 
 
+def _min_margins(tp, chk) -> dict:
+    """Smallest margins over the Cartesian motions (joint targets need no IK: not checked for
+    singularities) and over all motions for the limits."""
+    cart = ~tp.is_joint
+
+    def least(values, mask):
+        v = values[mask]
+        v = v[np.isfinite(v)]
+        return _r(v.min()) if v.size else None
+
+    return {
+        "wrist_deg": least(chk.wrist_deg, cart),
+        "shoulder_mm": least(chk.shoulder_mm, cart),
+        "elbow_deg": least(chk.elbow_deg, cart),
+        "limit_deg": least(chk.limit_margin_deg, np.ones(len(tp), dtype=bool)),
+    }
+
+
 def build_report(result) -> dict:
     """The report of a ``postproc.pipeline.ConvertResult``."""
     tp = result.toolpath
@@ -95,12 +113,7 @@ def build_report(result) -> dict:
             "errors": sum(1 for p in result.problems if p.error),
             "warnings": sum(1 for p in result.problems if not p.error),
             "flags": counts,
-            "min_margins": {
-                "wrist_deg": _r(np.nanmin(chk.wrist_deg)) if len(tp) and np.isfinite(chk.wrist_deg).any() else None,
-                "shoulder_mm": _r(np.nanmin(chk.shoulder_mm)) if len(tp) and np.isfinite(chk.shoulder_mm).any() else None,
-                "elbow_deg": _r(np.nanmin(chk.elbow_deg)) if len(tp) and np.isfinite(chk.elbow_deg).any() else None,
-                "limit_deg": _r(np.nanmin(chk.limit_margin_deg)) if len(tp) and np.isfinite(chk.limit_margin_deg).any() else None,
-            },
+            "min_margins": _min_margins(tp, chk),
         },
         "timing": None if timing is None else {
             "status": timing.status.value,
