@@ -132,6 +132,7 @@ class FastLines:
     line_ends: list[int]
     items: list
     columns: dict[str, np.ndarray]
+    rows: np.ndarray | None = None  # per taken line: its table row, -1 for a statement
 
 
 def scan(text: str) -> FastLines:
@@ -151,8 +152,9 @@ def scan(text: str) -> FastLines:
     starts = np.concatenate((np.asarray(motions.line_starts, dtype=np.int64), np.asarray([a[0] for a in assigned], dtype=np.int64)))
     ends = np.concatenate((np.asarray(motions.line_ends, dtype=np.int64), np.asarray([a[1] for a in assigned], dtype=np.int64)))
     items = motions.items + [a[2] for a in assigned]
+    rows = np.concatenate((np.arange(len(motions.items), dtype=np.int64), np.full(len(assigned), -1, dtype=np.int64)))
     order = np.argsort(starts, kind="stable")
-    return FastLines(starts[order].tolist(), ends[order].tolist(), [items[k] for k in order.tolist()], motions.columns)
+    return FastLines(starts[order].tolist(), ends[order].tolist(), [items[k] for k in order.tolist()], motions.columns, rows[order])
 
 
 def _body_layout(body: str, cache: dict[tuple[str, ...], _Layout | None]) -> _Layout | None:

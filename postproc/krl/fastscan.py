@@ -206,10 +206,14 @@ def scan(text: str, line_scanner):
             rows_cols.append(cols)
     if not rows_lines:
         return FastLines([], [], [], _empty_columns())
-    all_lines = np.concatenate(rows_lines)
-    order = np.argsort(all_lines, kind="stable")
-    lines_sorted = all_lines[order]
-    columns = {k: np.concatenate([c[k] for c in rows_cols])[order] for k in rows_cols[0]}
+    all_lines = np.concatenate(rows_lines) if len(rows_lines) > 1 else rows_lines[0]
+    if all_lines.size < 2 or np.all(all_lines[1:] > all_lines[:-1]):  # one group in order: no copy
+        lines_sorted = all_lines
+        columns = rows_cols[0] if len(rows_cols) == 1 else {k: np.concatenate([c[k] for c in rows_cols]) for k in rows_cols[0]}
+    else:
+        order = np.argsort(all_lines, kind="stable")
+        lines_sorted = all_lines[order]
+        columns = {k: np.concatenate([c[k] for c in rows_cols])[order] for k in rows_cols[0]}
     starts_out = line_start[lines_sorted]
     ends_out = line_end[lines_sorted]
     count = lines_sorted.size

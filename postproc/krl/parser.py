@@ -332,7 +332,23 @@ class _Builder:
 
     def program(self, encoding: str) -> Program:
         self._flush_rows()
-        table = MotionTable.concat(self.row_parts)
+        parts = self.row_parts
+        fast_parts = [p for p in parts if isinstance(p, tuple)]
+        if fast_parts:
+            cols = self.fast.columns
+            lines = self._fast_lines()
+            n_fast = len(cols["start"])
+            contiguous = len(fast_parts) == len(parts) and fast_parts[0][1] == 0 and fast_parts[-1][2] == n_fast and all(
+                a[2] == b[1] for a, b in zip(fast_parts, fast_parts[1:])
+            )
+            if contiguous:  # every row from the fast path, in order: the columns as they are
+                table = MotionTable.from_columns(
+                    lines, cols["start"], cols["end"], cols["kind"], cols["approx"], cols["mask"],
+                    cols["status"], cols["turn"], cols["st_format"], values=cols["values"],
+                )
+                return Program(self.path, self.text, encoding, tuple(self.statements), table)
+            parts = [self._fast_table(p[1], p[2], lines) if isinstance(p, tuple) else p for p in parts]
+        table = MotionTable.concat(parts)
         return Program(self.path, self.text, encoding, tuple(self.statements), table)
 
     # --- walking
@@ -429,7 +445,7 @@ class _Builder:
                 first_row = int(rows[a])
                 count = b - a
                 self._flush_rows()
-                self.row_parts.append(self._fast_table(first_row, first_row + count))
+                self.row_parts.append(("fast", first_row, first_row + count))
                 self._add_rows(self.n_rows, self.n_rows + count)
                 self.n_rows += count
         self.fast_rows_used = stop
@@ -437,7 +453,10 @@ class _Builder:
     def _row_of_item(self) -> np.ndarray:
         if getattr(self, "_rows_cache", None) is None:
             items = self.fast.items
-            self._rows_cache = np.fromiter((x if isinstance(x, int) else -1 for x in items), dtype=np.int64, count=len(items))
+            if self.fast.rows is not None:
+                self._rows_cache = self.fast.rows
+            else:
+                self._rows_cache = np.fromiter((x if isinstance(x, int) else -1 for x in items), dtype=np.int64, count=len(items))
             s = np.asarray(self.fast.line_starts, dtype=np.int64)
             e = np.asarray(self.fast.line_ends, dtype=np.int64)
             # index of the last line of the run each line belongs to
@@ -450,15 +469,18 @@ class _Builder:
         j = int(np.searchsorted(self._run_end, i))
         return int(self._run_end[j]) + 1
 
-    def _fast_table(self, i: int, stop: int) -> MotionTable:
+    def _fast_lines(self) -> np.ndarray:
+        """1-based source line of every fast-path row."""
+        from postproc.krl.source import line_starts
+
+        starts = np.asarray(line_starts(self.text), dtype=np.int64)
+        return (np.searchsorted(starts, self.fast.columns["start"], side="right")).astype(np.int32)
+
+    def _fast_table(self, i: int, stop: int, lines: np.ndarray) -> MotionTable:
         cols = self.fast.columns
         sl = slice(i, stop)
-        starts = cols["start"][sl]
-        # the lines of a run are consecutive
-        first_line = self._line_col(int(starts[0]))[0]
-        line = first_line + np.arange(stop - i, dtype=np.int32)
         return MotionTable.from_columns(
-            line, starts, cols["end"][sl], cols["kind"][sl], cols["approx"][sl], cols["mask"][sl],
+            lines[sl], cols["start"][sl], cols["end"][sl], cols["kind"][sl], cols["approx"][sl], cols["mask"][sl],
             cols["status"][sl], cols["turn"][sl], cols["st_format"][sl], values=cols["values"][sl],
         )
 
