@@ -32,6 +32,39 @@ GEOMETRY_TOL_ROT = 1e-12
 GEOMETRY_SAMPLES = 64
 
 
+@dataclass(frozen=True)
+class LinkShape:
+    """One collision shape of a robot link, from the optional ``[[collision.link]]`` table.
+
+    ``link``: ``"base"`` or a chain joint name (the body turned by that joint, in its frame).
+    ``shape``: ``"capsule"`` / ``"cylinder"`` (``radius_mm``, axis from ``from_mm`` to ``to_mm``,
+    mm in the joint frame), ``"mesh"`` (``file``, an STL/OBJ, placed by ``frame`` = X, Y, Z mm,
+    A, B, C deg in the joint frame, vertices multiplied by ``scale`` to give mm) or ``"none"``
+    (the link has no geometry). Geometry itself is built by :mod:`postproc.collision`.
+    """
+
+    link: str
+    shape: str
+    radius_mm: float = 0.0
+    from_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    to_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    file: Path | None = None
+    frame: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class RobotCollision:
+    """The optional ``[collision]`` table: link shapes replacing the defaults of the links they
+    name, link pairs never checked (``allow``), which self pairs are checked (``self_check``:
+    ``"wrist"``, ``"all"`` or ``"none"``) and where the shapes come from (``source``)."""
+
+    links: tuple[LinkShape, ...] = ()
+    allow: tuple[tuple[str, str], ...] = ()
+    self_check: str = "wrist"
+    source: str = ""
+
+
 @dataclass(frozen=True, eq=False)
 class Robot:
     """A robot model. Joint values are radians in the controller's convention.
@@ -57,6 +90,7 @@ class Robot:
     status_bit2: str = "A5<0"
     source: dict[str, str] = field(default_factory=dict)
     path: Path | None = None
+    collision: RobotCollision | None = None  # the optional [collision] table (docs/robots.md)
 
     # -- shapes ------------------------------------------------------------
     @property
@@ -218,7 +252,8 @@ class Robot:
 # ---------------------------------------------------------------------------
 # loading
 
-_TOP = {"format", "id", "name", "vendor", "kinematics", "source", "axes", "status", "opw", "palletizer", "chain"}
+_TOP = {"format", "id", "name", "vendor", "kinematics", "source", "axes", "status", "opw", "palletizer", "chain",
+        "collision"}
 _SOURCE = {"geometry", "limits", "speeds", "accelerations", "jerks", "verified", "notes"}
 _AXES = {"names", "limits_deg", "home_deg", "vmax_deg_s", "amax_deg_s2", "jmax_deg_s3"}
 _OPW = {"a1", "a2", "b", "c1", "c2", "c3", "c4", "offsets_deg", "signs", "flange_abc_deg"}
@@ -228,6 +263,10 @@ _CHAIN = {"joint", "flange", "closure"}
 _JOINT = {"name", "parent", "xyz_mm", "axis", "angle", "offset_deg"}
 _FLANGE = {"parent", "xyz_mm", "abc_deg"}
 _CLOSURE = {"joints", "distance_mm"}
+_COLLISION = {"link", "allow", "self_check", "source"}
+_LINK_SHAPE = {"link", "shape", "radius_mm", "from_mm", "to_mm", "file", "frame", "scale"}
+_LINK_KINDS = ("capsule", "cylinder", "mesh", "none")
+_MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
 
 
 class _Reader:
@@ -345,6 +384,77 @@ def _parse_chain(rd: _Reader, doc: dict, names: tuple[str, ...]) -> chain_mod.Ch
     return chain_mod.Chain(tuple(joints), fparent, tuple(fxyz), tuple(map(tuple, frot)), tuple(closures))
 
 
+def _parse_collision(rd: _Reader, doc: dict, ch: chain_mod.Chain) -> RobotCollision | None:
+    """The optional ``[collision]`` table (shapes are checked here; meshes are read later)."""
+    if "collision" not in doc:
+        return None
+    t = rd.table(doc, "collision", "")
+    rd.keys(t, _COLLISION, "collision")
+    links = {"base"} | {j.name for j in ch.joints}
+    shapes: list[LinkShape] = []
+    raw = rd.get(t, "link", "collision", [])
+    if not isinstance(raw, list):
+        raise rd.fail("collision.link", "must be an array of tables ([[collision.link]])")
+    for i, e in enumerate(raw):
+        where = f"collision.link[{i}]"
+        if not isinstance(e, dict):
+            raise rd.fail(where, "must be a table")
+        rd.keys(e, _LINK_SHAPE, where)
+        link = rd.text(e, "link", where)
+        if link not in links:
+            raise rd.fail(f"{where}.link", f"unknown link {link!r} (links: {', '.join(sorted(links))})")
+        kind = rd.text(e, "shape", where)
+        if kind not in _LINK_KINDS:
+            raise rd.fail(f"{where}.shape", f"must be one of {', '.join(_LINK_KINDS)}, got {kind!r}")
+        allowed = {"capsule": {"radius_mm", "from_mm", "to_mm"}, "cylinder": {"radius_mm", "from_mm", "to_mm"},
+                   "mesh": {"file", "frame", "scale"}, "none": set()}[kind] | {"link", "shape"}  # fmt: skip
+        for k in e:
+            if k not in allowed:
+                raise rd.fail(f"{where}.{k}", f"not used by shape {kind!r} (keys: {', '.join(sorted(allowed))})")
+        if kind in ("capsule", "cylinder"):
+            r = rd.num(e, "radius_mm", where)
+            if r <= 0:
+                raise rd.fail(f"{where}.radius_mm", f"must be positive, got {r:g}")
+            a = rd.vec(e, "from_mm", where, 3, [0.0, 0.0, 0.0])
+            b = rd.vec(e, "to_mm", where, 3)
+            if kind == "cylinder" and np.linalg.norm(b - a) <= 0:
+                raise rd.fail(f"{where}.to_mm", "a cylinder needs from_mm and to_mm apart")
+            shapes.append(LinkShape(link, kind, r, tuple(a), tuple(b)))  # type: ignore[arg-type]
+        elif kind == "mesh":
+            name = rd.text(e, "file", where)
+            f = (rd.path.parent / name).resolve()
+            if f.suffix.lower() not in _MESH_SUFFIXES:
+                raise rd.fail(f"{where}.file", f"must be a mesh file ({', '.join(_MESH_SUFFIXES)}), got {name!r}")
+            if not f.is_file():
+                raise rd.fail(f"{where}.file", f"mesh file not found: {f}")
+            fr = rd.vec(e, "frame", where, 6, [0.0] * 6)
+            sc = rd.num(e, "scale", where, 1.0)
+            if sc <= 0:
+                raise rd.fail(f"{where}.scale", f"must be positive, got {sc:g}")
+            shapes.append(LinkShape(link, kind, file=f, frame=tuple(fr), scale=sc))  # type: ignore[arg-type]
+        else:
+            shapes.append(LinkShape(link, kind))
+    for link in {s.link for s in shapes if s.shape == "none"}:
+        if any(s.link == link and s.shape != "none" for s in shapes):
+            raise rd.fail("collision.link", f"link {link!r} has shape 'none' and other shapes")
+    pairs = rd.get(t, "allow", "collision", [])
+    allow = []
+    if not isinstance(pairs, list):
+        raise rd.fail("collision.allow", "must be a list of link pairs like [[\"A1\", \"A3\"]]")
+    for i, pr in enumerate(pairs):
+        if not (isinstance(pr, list) and len(pr) == 2 and all(isinstance(x, str) for x in pr)):
+            raise rd.fail(f"collision.allow[{i}]", f"must be a pair of link names, got {pr!r}")
+        for x in pr:
+            if x not in links and x != "tool":
+                raise rd.fail(f"collision.allow[{i}]", f"unknown link {x!r} (links: {', '.join(sorted(links))}, tool)")
+        allow.append((pr[0], pr[1]))
+    mode = rd.text(t, "self_check", "collision", "wrist")
+    if mode not in ("wrist", "all", "none"):
+        raise rd.fail("collision.self_check", f"must be 'wrist', 'all' or 'none', got {mode!r}")
+    src = rd.text(t, "source", "collision", "the robot file")
+    return RobotCollision(tuple(shapes), tuple(allow), mode, src)
+
+
 def _clean_rot(R: NDArray[np.float64]) -> NDArray[np.float64]:
     """Round entries within 1e-15 of 0 or ±1 (exact signed permutations for 90° multiples)."""
     R = R.copy()
@@ -413,6 +523,7 @@ def _read(path: Path) -> Robot:
     if bit2 not in kuka.BIT2_RULES:
         raise rd.fail("status.bit2", f"must be one of {', '.join(kuka.BIT2_RULES)}, got {bit2!r}")
     ch = _parse_chain(rd, doc, names_t)
+    coll = _parse_collision(rd, doc, ch)
     opw_p = pal_p = None
     if kin == "opw":
         if "palletizer" in doc:
@@ -476,6 +587,7 @@ def _read(path: Path) -> Robot:
         status_bit2=bit2,
         source=source,
         path=path,
+        collision=coll,
     )
     _check_geometry(rd, robot)
     return robot
