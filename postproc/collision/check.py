@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from postproc.collision.cellfile import CellGeometry, CellGeometryError
-from postproc.collision.links import Piece, RobotLinks, segment_shape
+from postproc.collision.links import Piece, robot_links, segment_shape
 from postproc.collision.shapes import BOUND_EPS_MM, segment_box_bound, segment_distance
 from postproc.errors import InputError
 
@@ -110,7 +110,7 @@ class CollisionDependencyError(InputError):
 
 class _Model:
     def __init__(self, robot, geometry: CellGeometry, tools: NDArray[np.float64]):
-        links = RobotLinks(robot)
+        links = robot_links(robot)
         self.links = links
         pieces = list(links.pieces)
         link_names = set(links.names)
@@ -299,8 +299,7 @@ def _cartesian(robot, model, C, q, tool_T, step, motions, qs, owner, counts):
         tool = tool_T[own]
         T0 = robot.fk(q[todo - 1]) @ tool_T[todo]
         T1 = robot.fk(q[todo]) @ tool_T[todo]
-        pos = {m: i for i, m in enumerate(todo.tolist())}
-        j = np.array([pos[m] for m in own.tolist()], dtype=np.int64)
+        j = np.searchsorted(todo, own)  # todo is sorted
         R0 = Rotation.from_matrix(T0[:, :3, :3])
         rel = (R0.inv() * Rotation.from_matrix(T1[:, :3, :3])).as_rotvec()
         tcp = np.zeros((own.size, 4, 4))
@@ -315,34 +314,37 @@ def _cartesian(robot, model, C, q, tool_T, step, motions, qs, owner, counts):
         b = np.argmin(dev, axis=1)
         pick = sol[np.arange(own.size), b]
         bad = ~np.isfinite(dev[np.arange(own.size), b]) | (dev[np.arange(own.size), b] > 0.5)
+        starts = np.r_[0, np.cumsum(cnt - 1)][:-1]
+        first = np.zeros(own.size, dtype=bool)
+        first[starts] = True
+        prev = np.where(first[:, None], q[own - 1], np.roll(pick, 1, axis=0))
+        step_in = _intervals(model, C, prev, pick, step)  # into each sample
+        last = starts + cnt - 2
+        step_out = _intervals(model, C, pick[last], q[todo], step)  # from the last sample to the target
+        worst = np.maximum(np.maximum.reduceat(step_in, starts), step_out)
+        any_bad = np.logical_or.reduceat(bad, starts)
         nxt = []
-        starts = np.r_[0, np.cumsum(cnt - 1)]
         for i, m in enumerate(todo.tolist()):
-            a, e = starts[i], starts[i + 1]
-            if bad[a:e].any():
+            if any_bad[i]:
                 result.pop(m, None)
                 continue
-            chain = np.vstack([q[m - 1], pick[a:e], q[m]])
-            worst = _intervals(model, C, chain[:-1], chain[1:], step).max()
-            result[m] = pick[a:e]
-            if worst > step * (1.0 + 1e-9):
-                n_of[m] = math.ceil(n_of[m] * worst / step)
+            result[m] = pick[starts[i] : starts[i] + cnt[i] - 1]
+            if worst[i] > step * (1.0 + 1e-9):
+                n_of[m] = math.ceil(n_of[m] * worst[i] / step)
                 nxt.append(m)
         todo = np.asarray(nxt, dtype=np.int64)
     if not result:
         return qs, owner
-    # rebuild the sample arrays with the Cartesian motions
-    parts_q, parts_o = [], []
-    starts = np.r_[0, np.cumsum(counts)]
-    for m in range(len(q)):
-        a, e = starts[m], starts[m + 1]
-        if m in result:
-            parts_q.append(np.vstack([result[m], q[m][None]]))
-            parts_o.append(np.full(len(result[m]) + 1, m, dtype=np.int64))
-        elif e > a:
-            parts_q.append(qs[a:e])
-            parts_o.append(owner[a:e])
-    return np.vstack(parts_q), np.concatenate(parts_o)
+    # rebuild the sample arrays: the Cartesian motions' samples replace their joint samples
+    keys = np.asarray(sorted(result), dtype=np.int64)
+    new_counts = counts.copy()
+    new_counts[keys] = [len(result[m]) + 1 for m in keys.tolist()]
+    new_owner = np.repeat(np.arange(len(q)), new_counts)
+    replaced = np.isin(new_owner, keys)
+    new_q = np.empty((new_owner.size, q.shape[1]))
+    new_q[~replaced] = qs[~np.isin(owner, keys)]
+    new_q[replaced] = np.vstack([np.vstack([result[m], q[m][None]]) for m in keys.tolist()])
+    return new_q, new_owner
 
 
 # ---------------------------------------------------------------------------

@@ -27,12 +27,14 @@ default envelopes overlap at the shoulder, so ``"wrist"`` leaves them out.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from postproc.collision.shapes import Shape, load_mesh, primitive
+from postproc.collision.shapes import MeshError, Shape, load_mesh, primitive
+from postproc.errors import RobotFileError
 from postproc.kinematics.frames import pose_from_xyzabc
 
 #: Default link radius as a fraction of the chain length, by the number of axes turning the link.
@@ -91,8 +93,19 @@ def segment_shape(kind: str, a, b, radius: float) -> tuple[Shape, NDArray[np.flo
     return primitive(kind, (radius, length)), segment_pose(a, b)
 
 
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def robot_links(robot) -> RobotLinks:
+    """:class:`RobotLinks` of a robot, built once per robot object (meshes are read once)."""
+    links = _CACHE.get(robot)
+    if links is None:
+        links = _CACHE[robot] = RobotLinks(robot)
+    return links
+
+
 class RobotLinks:
-    """The link pieces of a robot and its chain topology (adjacency, wrist group, step radii)."""
+    """The link pieces of a robot and its chain topology (adjacency, wrist group)."""
 
     def __init__(self, robot):
         self.robot = robot
@@ -186,7 +199,11 @@ class RobotLinks:
             if s.link != name or s.shape == "none":
                 continue
             if s.shape == "mesh":
-                out.append(Piece(name, name, load_mesh(s.file, s.scale), pose_from_xyzabc(np.asarray(s.frame))))
+                try:
+                    mesh = load_mesh(s.file, s.scale)
+                except MeshError as exc:
+                    raise RobotFileError(f"{self.robot.path}: collision.link ({name}): {exc}") from None
+                out.append(Piece(name, name, mesh, pose_from_xyzabc(np.asarray(s.frame))))
             else:
                 shape, T = segment_shape(s.shape, s.from_mm, s.to_mm, s.radius_mm)
                 out.append(Piece(name, name, shape, T))

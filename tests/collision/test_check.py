@@ -231,3 +231,38 @@ def test_cone_spiral_cell_is_clear():
     assert r.closest[i] == ("tool", "table") and 87.5 < r.min_clearance_mm[i] < 88.0
     assert ("tool", "sheet") not in r.pairs and ("base", "floor") not in r.pairs
     assert r.samples >= len(tp)
+
+
+def test_tool_as_mesh_bodies_and_at_the_tcp(kr210, tmp_path):
+    """A tool given as a cylinder mesh on the flange and a sphere at the TCP, against the default tool."""
+    trimesh = pytest.importorskip("trimesh")
+    from postproc.collision.links import segment_pose
+
+    m = trimesh.creation.cylinder(radius=20, height=300, sections=128)
+    m.apply_transform(segment_pose([0, 0, 0], [300, 0, 0]))
+    m.export(tmp_path / "punch.stl")
+    # at home the flange is at X 1680, the TCP at X 1980 (Z 1945); the box face at X 1950
+    box = '[[body]]\nname = "box"\nshape = "box"\nsize_mm = [200, 200, 200]\nframe = [2050, 0, 1945, 0, 0, 0]\n'
+    default = _cell(tmp_path, box, "default.toml")
+    meshed = _cell(tmp_path, box + """
+[[tool.body]]
+name = "punch"
+shape = "mesh"
+file = "punch.stl"
+[[tool.body]]
+name = "ball"
+shape = "sphere"
+radius_mm = 10
+parent = "tcp"
+""", "meshed.toml")
+    q = np.deg2rad([[0, -90, 90, 0, 0, 0]])
+    kw = {"tool2flange": TOOL, "margin_mm": 0.0}
+    a = check_collisions(kr210, q, [1], [False], geometry=default, **kw)
+    b = check_collisions(kr210, q, [1], [False], geometry=meshed, **kw)
+    (h,) = a.collisions
+    assert h.bodies == ("tool", "box") and h.distance_mm == pytest.approx(-30.0, abs=1e-6)
+    found = {h.bodies: h for h in b.collisions}
+    assert set(found) == {("punch", "box"), ("ball", "box")}
+    assert found[("ball", "box")].distance_mm == pytest.approx(-40.0, abs=1e-6)  # centre 30 mm in, r 10
+    assert found[("punch", "box")].distance_mm < 0
+    assert ("A5", "punch") not in b.pairs and ("punch", "ball") not in b.pairs and ("A3", "ball") in b.pairs
