@@ -171,13 +171,13 @@ def mesh_from_arrays(vertices, faces, source: str = "mesh") -> Shape:
 
 def load_mesh(path: Path, scale: float = 1.0) -> Shape:
     """A mesh :class:`Shape` from an STL/OBJ/PLY/OFF file via trimesh, vertices × ``scale`` (to mm)."""
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: mesh file not found")
     try:
         import trimesh
     except ImportError:  # pragma: no cover - depends on the environment
         raise MeshError(f"{path}: meshes need the trimesh package (pip install trimesh)") from None
-    path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"{path}: mesh file not found")
     try:
         m = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # noqa: BLE001 - trimesh raises many kinds for bad files
