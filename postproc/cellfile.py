@@ -45,7 +45,7 @@ from postproc.errors import InputError
 
 CELL_FILE = "postproc.toml"
 _TOP = {"robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict,
-        "external_axes": list}
+        "external_axes": list, "geometry": str}
 _OUTPUT = {"dir": str, "max_lines": int, "max_bytes": int, "report": str}
 _CHECKS = {"margin_deg": (int, float), "wrist_deg": (int, float), "shoulder_mm": (int, float), "elbow_deg": (int, float),
            "sample_mm": (int, float), "sample_deg": (int, float), "strict": bool}  # fmt: skip
@@ -89,7 +89,7 @@ def load_cell_file(path: str | Path | None) -> dict:
                     raise InputError(f"{p}: {key}: expected 6 numbers X, Y, Z, A, B, C (mm, degrees)")
                 value = ",".join(repr(float(v)) for v in value)
             out[key] = value
-    for key in ("config", "calibration"):
+    for key in ("config", "calibration", "geometry"):
         if key in doc:
             out[key] = str((p.parent / doc[key]).resolve())
     output = doc.get("output", {})

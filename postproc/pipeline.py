@@ -28,7 +28,7 @@ from postproc.kinematics import Robot, load_robot
 from postproc.krl import Program, emit_bytes, parse_file
 from postproc.krl.ir import Verbatim
 from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, xyzabc_from_pose
-from postproc.toolpath import FLAG_COMPENSATION, FLAG_STATUS, FLAG_TIMING, Toolpath
+from postproc.toolpath import FLAG_COLLISION, FLAG_COMPENSATION, FLAG_STATUS, FLAG_TIMING, Toolpath
 from postproc.verify import VerifySettings, verify
 from postproc.write_krl import KRL_NAME_MAX, emit_edits
 
@@ -76,6 +76,7 @@ class ConvertResult:
     correction_mm: np.ndarray | None = None  # (N,) TCP correction per motion, with a calibration
     calibration: str | None = None
     timing: object | None = None  # postproc.timing.TimingResult when the timing stage ran
+    clearance_mm: np.ndarray | None = None  # (N,) smallest clearance per motion, with a cell geometry
 
     def settings_dict(self) -> dict:
         return asdict(self.settings)
@@ -309,6 +310,9 @@ def convert(
     extrapolate: str | None = None,
     cal_orientation: str = "refuse",
     max_correction_mm: float = 5.0,
+    geometry=None,
+    clearance_mm: float = 5.0,
+    allow_collisions: bool = False,
 ) -> ConvertResult:
     """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
     ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
@@ -321,6 +325,7 @@ def convert(
         max_lines=max_lines, max_bytes=max_bytes, progress=progress, calibration=calibration,
         trajectory=trajectory, external_axes=external_axes, extrapolate=extrapolate,
         cal_orientation=cal_orientation, max_correction_mm=max_correction_mm,
+        geometry=geometry, clearance_mm=clearance_mm, allow_collisions=allow_collisions,
     )
 
 
@@ -348,6 +353,9 @@ def convert_programs(
     external_axes=(),
     extrapolate: str | None = None,
     cal_orientation: str = "refuse",
+    geometry=None,
+    clearance_mm: float = 5.0,
+    allow_collisions: bool = False,
 ) -> ConvertResult:
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
@@ -376,6 +384,10 @@ def convert_programs(
     checked = check(robot_model, toolpath, configuration, settings.check_settings())
     step("check")
     problems = list(checked.problems) + pre_problems + _name_problems(programs)
+    clearance = None
+    if geometry is not None and len(toolpath):
+        clearance, collision_problems = _collisions(robot_model, toolpath, configuration, geometry, clearance_mm, allow_collisions)
+        problems += collision_problems
     timing = None
     vel_overrides: list[tuple[int, int, float, float]] = []
     if settings.timing and len(toolpath) > 1 and not any(p.error for p in problems):
@@ -430,7 +442,7 @@ def convert_programs(
         __version__, str(src_path), robot_model, toolpath, configuration, checked, tuple(problems), settings,
         status, code, tuple(str(p) for p in outputs) if status == "written" else (), texts,
         correction_mm=compensation, calibration=str(calibration) if calibration is not None else None,
-        timing=timing,
+        timing=timing, clearance_mm=clearance,
     )
     files: dict[Path, bytes] = {}
     if status == "written":
@@ -447,6 +459,26 @@ def convert_programs(
         write_trajectory(timing, Path(trajectory), trajectory_rate_hz, force)
     step("write")
     return result
+
+
+def _collisions(robot: Robot, toolpath: Toolpath, configuration: Configuration, geometry, clearance_mm: float, allow: bool):
+    """Links and tool against the cell and each other, along the whole path: (min clearance (N,), problems).
+    A contact is an error (unless ``allow``); a pair closer than the clearance is a warning."""
+    from postproc.collision import check_collisions, load_cell_geometry
+
+    geo = load_cell_geometry(geometry) if isinstance(geometry, (str, Path)) else geometry
+    tools = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.tools])
+    res = check_collisions(robot, configuration.joints, toolpath.line, toolpath.continuous,
+                           tool2flange=tools[toolpath.tool_id], geometry=geo, margin_mm=clearance_mm)
+    problems = []
+    for hit in res.hits:
+        a, b = hit.bodies
+        where = ", ".join(f"{v:.1f}" for v in hit.point)
+        if hit.collision:
+            problems.append(Problem(int(hit.line), FLAG_COLLISION, f"collision: {a} and {b} (penetration {-hit.distance_mm:.3f} mm at {where} mm)", not allow))
+        else:
+            problems.append(Problem(int(hit.line), FLAG_COLLISION, f"clearance: {a} and {b} come within {hit.distance_mm:.3f} mm (margin {clearance_mm:g} mm) at {where} mm", False))
+    return np.asarray(res.min_clearance_mm, dtype=np.float64), problems
 
 
 def _time(robot: Robot, toolpath: Toolpath, configuration: Configuration, settings: Settings):

@@ -82,6 +82,8 @@ def build_report(result) -> dict:
         )
         if result.correction_mm is not None:
             motions[-1]["correction_mm"] = _r(result.correction_mm[i])
+        if result.clearance_mm is not None:
+            motions[-1]["min_clearance_mm"] = _r(result.clearance_mm[i])
         if timing is not None:
             motions[-1]["time_s"] = _r(timing.time_s[i])
             motions[-1]["achievable_vel_cp"] = _r(timing.achievable_vel_cp[i])

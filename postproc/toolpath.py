@@ -31,6 +31,7 @@ FLAG_FLIP = 1 << 5
 FLAG_STATUS = 1 << 6  # the program's S/T cannot be met
 FLAG_COMPENSATION = 1 << 7  # the point cannot be compensated
 FLAG_TIMING = 1 << 9  # the programmed speed cannot be held (a warning) or timing failed
+FLAG_COLLISION = 1 << 10  # a collision (error) or a clearance below the margin (warning)
 FLAG_NAMES = {
     FLAG_UNREACHABLE: "unreachable",
     FLAG_JOINT_LIMIT: "joint_limit",
@@ -41,6 +42,7 @@ FLAG_NAMES = {
     FLAG_STATUS: "status_turn",
     FLAG_COMPENSATION: "compensation",
     FLAG_TIMING: "speed",
+    FLAG_COLLISION: "collision",
 }
 ERROR_FLAGS = FLAG_UNREACHABLE | FLAG_JOINT_LIMIT | FLAG_FLIP | FLAG_STATUS | FLAG_COMPENSATION
 WARNING_FLAGS = FLAG_WRIST | FLAG_SHOULDER | FLAG_ELBOW

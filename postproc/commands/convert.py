@@ -32,6 +32,9 @@ def add_common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--extrapolate", choices=["nearest"], help="error maps: targets outside the measured volume take the nearest correction instead of being refused")
     p.add_argument("--cal-orientation", choices=["refuse", "warn"], default="refuse", help="error maps: poses beyond the map's orientation angle are refused (default) or warned")
     p.add_argument("--max-correction", type=float, default=5.0, metavar="MM", help="largest accepted compensation (default 5 mm)")
+    p.add_argument("--geometry", metavar="CELL.toml", help="cell geometry: check the robot and tool against it along the path (docs/collision.md)")
+    p.add_argument("--clearance", type=float, default=5.0, metavar="MM", help="clearance margin of the collision check (default 5 mm)")
+    p.add_argument("--allow-collisions", action="store_true", help="write the program even where it collides (reported as warnings)")
     p.add_argument("--cell", metavar="FILE", help="cell file (default: postproc.toml in the working directory, if any)")
     p.add_argument("--report", metavar="REPORT.json", help="write the JSON report (docs/report.md)")
     p.add_argument("--json", action="store_true", help="print a machine-readable result on stdout")
@@ -89,6 +92,9 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         "extrapolate": args.extrapolate,
         "cal_orientation": args.cal_orientation,
         "max_correction_mm": args.max_correction,
+        "geometry": args.geometry or cell.get("geometry"),
+        "clearance_mm": args.clearance,
+        "allow_collisions": args.allow_collisions,
         "gcode": {
             "machine": args.machine, "dialect": args.dialect, "rapid": args.rapid, "arcs": args.arcs,
             "chord_mm": args.chord, "points": args.points, "offsets": args.offsets,
@@ -137,6 +143,7 @@ _DEF_NAME = re.compile(rb"^\s*(?:GLOBAL\s+)?DEF\s+([A-Za-z_$][A-Za-z0-9_$]*)", r
 
 
 _GCODE_PASS = ("tool", "base", "config", "outdir", "report", "settings", "write", "force", "max_lines", "max_bytes")
+_KRL_ONLY = ("gcode",)
 
 
 def _convert_one(path: str, opts: dict):

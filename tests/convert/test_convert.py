@@ -279,3 +279,23 @@ def test_speed_the_joints_cannot_hold_is_written_down(tmp_path: Path) -> None:
     assert report["timing"]["cycle_time_s"] > 0 and report["timing"]["limited_lines"][0] == 10
     header = (tmp_path / "traj.csv").read_text().splitlines()[0]
     assert header == "t,a1,a2,a3,a4,a5,a6,a1_vel,a2_vel,a3_vel,a4_vel,a5_vel,a6_vel,a1_acc,a2_acc,a3_acc,a4_acc,a5_acc,a6_acc,x,y,z,tcp_speed,line"
+
+
+def test_collisions_refuse_unless_allowed(tmp_path: Path, capsys) -> None:
+    pytest.importorskip("fcl")
+    src = SAMPLES / "collision" / "forearm_box.src"
+    geo = SAMPLES / "collision" / "forearm_box.toml"
+    code, _, err = run(["convert", str(src), "--robot", ROBOT, "--geometry", str(geo), "-o", str(tmp_path / "o"),
+                        "--report", str(tmp_path / "r.json")], capsys)
+    assert code == 1 and "forearm_box.src:13: error: collision: A3 and box" in err
+    assert not (tmp_path / "o").exists()
+    report = json.loads((tmp_path / "r.json").read_text())
+    clear = {m["line"]: m["min_clearance_mm"] for m in report["motions"]}
+    assert clear[11] == pytest.approx(42.852, abs=1e-3) and clear[13] < 0
+    code, _, err = run(["convert", str(src), "--robot", ROBOT, "--geometry", str(geo), "-o", str(tmp_path / "o"),
+                        "--allow-collisions"], capsys)
+    assert code == 0 and "warning: collision" in err
+    # the cone-spiral cell: no findings
+    code, _, err = run(["check", str(SAMPLES / "cone_spiral.src"), "--robot", ROBOT, "--geometry",
+                        str(SAMPLES / "collision" / "cone_spiral_cell.toml"), "--no-timing"], capsys)
+    assert code == 0, err
