@@ -106,6 +106,16 @@ def _figures(report: dict) -> list[tuple[str, str]]:
     ax.legend(fontsize=8)
     out.append(("TCP speed along the path", _png(fig)))
 
+    # 4b. clearance to the cell, when a cell geometry was checked
+    if n and "min_clearance_mm" in motions[0]:
+        clear = np.array([np.nan if m["min_clearance_mm"] is None else m["min_clearance_mm"] for m in motions])
+        fig, ax = plt.subplots(figsize=(9, 2.5))
+        ax.plot(idx, clear, lw=0.8)
+        ax.axhline(0.0, color="tab:red", lw=0.8)
+        ax.set_ylabel("min clearance mm")
+        ax.set_xlabel("motion")
+        out.append(("Clearance to the cell (red: contact)", _png(fig)))
+
     # 5. compensation, when a calibration was applied
     if n and "correction_mm" in motions[0]:
         corr = np.array([np.nan if m["correction_mm"] is None else m["correction_mm"] for m in motions])
