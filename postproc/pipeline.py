@@ -495,6 +495,7 @@ def _time(robot: Robot, toolpath: Toolpath, configuration: Configuration, settin
     if result.status is TimingStatus.FAILED:
         problems.append(Problem(0, FLAG_TIMING, f"time parameterization failed: {result.message}", False))
         return result, problems, []
+    problems += _external_axis_speeds(toolpath, result)
     limited = np.asarray(result.limited, dtype=bool) & toolpath.continuous
     overrides: list[tuple[int, int, float, float]] = []
     idx = np.flatnonzero(limited)
@@ -513,6 +514,29 @@ def _time(robot: Robot, toolpath: Toolpath, configuration: Configuration, settin
                                     f"{v:g} m/s written for lines {int(toolpath.line[run[0]])}-{int(toolpath.line[run[-1]])}",
                                     False))
     return result, problems, overrides
+
+
+def _external_axis_speeds(toolpath: Toolpath, timing) -> list[Problem]:
+    """External axes move with the timed path: a motion that would drive one faster than its
+    speed limit is reported (the plan itself does not slow down for them yet)."""
+    out: list[Problem] = []
+    if not toolpath.external_axes or len(toolpath) < 2:
+        return out
+    t = np.asarray(timing.time_s, dtype=np.float64)
+    dt = np.diff(t)
+    for ax in toolpath.external_axes:
+        e = toolpath.external[:, ax.e - 1]
+        de = np.abs(np.diff(e))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v = np.where(dt > 1e-9, de / dt, np.where(de > 0, np.inf, 0.0))
+        fast = np.flatnonzero(np.nan_to_num(v, nan=0.0) > ax.speed * 1.005)
+        if fast.size:
+            i = int(fast[0]) + 1
+            unit = "mm/s" if ax.kind == "track" else "deg/s"
+            out.append(Problem(int(toolpath.line[i]), FLAG_TIMING,
+                               f"E{ax.e} ({ax.kind}) would move at {float(v[i - 1]):.1f} {unit}, above its {ax.speed:g} {unit} "
+                               f"({fast.size} motions): slow the program down or lower $VEL_EXTAX", False))
+    return out
 
 
 def vel_cp_edits(program: Program, toolpath: Toolpath, overrides) -> list:

@@ -101,3 +101,17 @@ def test_track_from_the_cell_file(tmp_path: Path, capsys) -> None:
     assert code == 0, capsys.readouterr().err
     out = (tmp_path / "out" / "far.src").read_text()
     assert "E1 2000" in out and "$VEL_AXIS" not in out  # E values kept as written
+
+
+def test_external_axis_speed_is_checked_against_the_timed_path(tmp_path: Path) -> None:
+    slow_track = [dict(TRACK[0], speed=5)]
+    axes = parse_external_axes(slow_track, "cell")
+    path = tmp_path / "run.src"
+    path.write_text(
+        "DEF run( )\n$BASE = $NULLFRAME\n$TOOL = {X 300}\n$VEL.CP = 0.2\n"
+        "PTP {X 3500, Y 0, Z 900, A 0, B 90, C 0, E1 1500, E2 0}\n"
+        "LIN {X 3700, Y 0, Z 900, A 0, B 90, C 0, E1 1700, E2 0}\nEND\n"
+    )
+    result = postproc.convert(path, ROBOT, write=False, external_axes=axes)
+    msgs = [p.message for p in result.warnings]
+    assert any("E1 (track) would move at" in m and "above its 5 mm/s" in m for m in msgs), msgs
