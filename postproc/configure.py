@@ -242,13 +242,13 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     cost = None
     back: list[np.ndarray | None] = []
     idx_prev = None
-    segments: list[tuple[int, int]] = []
+    segments: list[tuple[int, int, np.ndarray]] = []  # (first chain, stop chain, cost at its end)
     seg_start = 0
     for c in range(n_chains):
         idx = np.flatnonzero(allowed_f[c])
         if idx.size == 0:
             if cost is not None:
-                segments.append((seg_start, c))
+                segments.append((seg_start, c, cost))
             back.append(None)
             cost, idx_prev = None, None
             seg_start = c + 1
@@ -268,18 +268,16 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         idx_prev = idx
         back[-1] = (back[-1], idx)
     if cost is not None:
-        segments.append((seg_start, n_chains))
-        last_cost = cost
+        segments.append((seg_start, n_chains, cost))
     # backtrack each segment
-    for a, b in segments:
+    for a, b, end_cost in segments:
         # the last chain of the segment picks its cheapest state; earlier ones follow the pointers
         prev_state = None
         for c in range(b - 1, a - 1, -1):
             entry = back[c]
             pointers, idx = entry
             if prev_state is None:
-                costs = _segment_end_cost(c, b, last_cost if b == n_chains else None, idx)
-                k = int(np.argmin(costs))
+                k = int(np.argmin(end_cost))
                 state = int(idx[k])
             else:
                 state = prev_state
@@ -314,12 +312,6 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
             False,
         ))
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
-
-
-def _segment_end_cost(c, b, cost, idx):
-    if cost is not None and len(cost) == len(idx):
-        return cost
-    return np.zeros(len(idx))
 
 
 def _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings):

@@ -283,18 +283,19 @@ def _bas_call(src: Program, st: Verbatim, state: _State, cell: Cell, symbols: _S
 
 
 def _check_finite(src: Program, span, values: np.ndarray, lines: np.ndarray | None = None) -> None:
+    """Target values must be finite and below MAX_COORD; ``values`` (M, 6) without NaN, ``lines`` (M,)."""
     bad = ~np.isfinite(values) | (np.abs(values) >= MAX_COORD)
-    bad &= ~np.isnan(values) if lines is not None else bad
-    if bad.any():
-        if lines is not None:
-            row = int(np.argmax(bad.any(axis=1)))
-            line = int(lines[row])
-            col = line_text(src.text, line)
-            raise InputError(
-                f"target value {values[row][bad[row]][0]} is not a usable number (finite, below {MAX_COORD:g})",
-                ErrorSpan(src.path, line, len(col) - len(col.lstrip()) + 1, col),
-            )
+    if not bad.any():
+        return
+    if lines is None:
         raise _err(src, span, f"target value is not a usable number (finite, below {MAX_COORD:g})")
+    row = int(np.argmax(bad.any(axis=1)))
+    line = int(lines[row])
+    col = line_text(src.text, line)
+    raise InputError(
+        f"target value {values[row][bad[row]][0]} is not a usable number (finite, below {MAX_COORD:g})",
+        ErrorSpan(src.path, line, len(col) - len(col.lstrip()) + 1, col),
+    )
 
 
 def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot) -> dict[str, np.ndarray]:

@@ -181,7 +181,7 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     finds the joints q* that make the identified model reach it, and the commanded pose is the
     nominal FK of q*, written back in the program's BASE: ``BASE⁻¹ · FK(q*) · TOOL``, so the
     controller's nominal IK lands on q*. The corrected path is configured and checked again."""
-    from postproc.calibration import REASONS, compensate
+    from postproc.calibration import compensate
 
     cart = ~toolpath.is_joint
     nominal = toolpath.flange2robot.copy()
@@ -225,7 +225,6 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     if changed.size:
         problems.append(Problem(int(toolpath.line[idx[changed[0]]]), FLAG_COMPENSATION,
                                 "compensation changes the configuration of this point", True))
-    del REASONS
     return corrected, configuration, targets, correction, problems
 
 
