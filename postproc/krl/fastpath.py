@@ -302,9 +302,11 @@ _DIGITS_RE = re.compile(r"\d+")
 
 def _lines_with(text: str, char: str) -> list[tuple[int, int, int]]:
     """(1-based line, start, end) of every line holding ``char``; numpy for ASCII text."""
-    if text.isascii():
-        b = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
-        nl = np.flatnonzero(b == 10)
+    from postproc.krl.textindex import ascii_index
+
+    index = ascii_index(text)
+    if index is not None:
+        b, nl = index
         starts = np.concatenate(([0], nl + 1))
         ends = np.concatenate((nl, [b.size]))
         hit = np.unique(np.searchsorted(starts, np.flatnonzero(b == ord(char)), side="right") - 1)

@@ -38,13 +38,15 @@ def scan(text: str, line_scanner):
     representatives of each skeleton and for the lines this scanner declines."""
     from postproc.krl.fastpath import FastLines
 
-    if not text.isascii():
+    from postproc.krl.textindex import ascii_index
+
+    index = ascii_index(text)
+    if index is None:
         return None
-    b = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+    b, nl = index
     n = b.size
     if n == 0:
         return None
-    nl = np.flatnonzero(b == 10)
     line_start = np.concatenate(([0], nl + 1)).astype(np.int64)
     line_end = np.concatenate((nl, [n])).astype(np.int64)
     n_lines = line_start.size
@@ -210,10 +212,13 @@ def scan(text: str, line_scanner):
     if all_lines.size < 2 or np.all(all_lines[1:] > all_lines[:-1]):  # one group in order: no copy
         lines_sorted = all_lines
         columns = rows_cols[0] if len(rows_cols) == 1 else {k: np.concatenate([c[k] for c in rows_cols]) for k in rows_cols[0]}
-    else:
-        order = np.argsort(all_lines, kind="stable")
-        lines_sorted = all_lines[order]
-        columns = {k: np.concatenate([c[k] for c in rows_cols])[order] for k in rows_cols[0]}
+    else:  # groups interleave: scatter each group's columns into place (one copy)
+        lines_sorted = np.sort(all_lines)
+        columns = {k: np.empty((all_lines.size,) + v.shape[1:], dtype=v.dtype) for k, v in rows_cols[0].items()}
+        for members, cols in zip(rows_lines, rows_cols):
+            pos = np.searchsorted(lines_sorted, members)
+            for k, v in cols.items():
+                columns[k][pos] = v
     starts_out = line_start[lines_sorted]
     ends_out = line_end[lines_sorted]
     count = lines_sorted.size

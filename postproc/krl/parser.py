@@ -96,7 +96,11 @@ def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use
         raise _syntax_error(exc, text, reduced, offset_map, path) from None
     builder = _Builder(text, path, offset_map, fast)
     builder.walk(tree)
-    return builder.program(encoding)
+    program = builder.program(encoding)
+    from postproc.krl.textindex import forget
+
+    forget()
+    return program
 
 
 # ------------------------------------------------------------------ reduced text
@@ -124,28 +128,27 @@ def _reduce(text: str, fast: fastpath.FastLines | None) -> tuple[str, _OffsetMap
     omap = _OffsetMap()
     if fast is None or not fast.line_starts:
         return text, omap
-    starts = fast.line_starts
-    ends = fast.line_ends
+    starts = np.asarray(fast.line_starts, dtype=np.int64)
+    ends = np.asarray(fast.line_ends, dtype=np.int64)
+    # runs: the next taken line starts right after this one's newline
+    brk = np.flatnonzero(starts[1:] != ends[:-1] + 1)
+    firsts = np.concatenate(([0], brk + 1)).tolist()
+    lasts = np.concatenate((brk, [starts.size - 1])).tolist()
+    starts_l = starts.tolist()
+    ends_l = ends.tolist()
     pieces: list[str] = []
     src = 0  # source offset copied up to
     red = 0  # length of the reduced text so far
-    i = 0
-    n = len(starts)
-    while i < n:
-        j = i
-        # a run: the next taken line starts right after this one's newline
-        while j + 1 < n and starts[j + 1] == ends[j] + 1:
-            j += 1
-        chunk = text[src : starts[i]]
+    for i, j in zip(firsts, lasts):
+        chunk = text[src : starts_l[i]]
         pieces.append(chunk)
         red += len(chunk)
         pieces.append(PLACEHOLDER)
         # placeholder at reduced offset `red` stands for source [starts[i], ends[j])
-        omap.add(red, starts[i] - red)
-        omap.add(red + 1, ends[j] - (red + 1))
+        omap.add(red, starts_l[i] - red)
+        omap.add(red + 1, ends_l[j] - (red + 1))
         red += 1
-        src = ends[j]
-        i = j + 1
+        src = ends_l[j]
     pieces.append(text[src:])
     return "".join(pieces), omap
 
@@ -471,9 +474,15 @@ class _Builder:
 
     def _fast_lines(self) -> np.ndarray:
         """1-based source line of every fast-path row."""
-        from postproc.krl.source import line_starts
+        from postproc.krl.textindex import ascii_index
 
-        starts = np.asarray(line_starts(self.text), dtype=np.int64)
+        index = ascii_index(self.text)
+        if index is not None:
+            starts = np.concatenate(([0], index[1] + 1))
+        else:
+            from postproc.krl.source import line_starts
+
+            starts = np.asarray(line_starts(self.text), dtype=np.int64)
         return (np.searchsorted(starts, self.fast.columns["start"], side="right")).astype(np.int32)
 
     def _fast_table(self, i: int, stop: int, lines: np.ndarray) -> MotionTable:

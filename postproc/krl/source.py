@@ -48,11 +48,12 @@ def encode(text: str, encoding: str) -> bytes:
 
 def line_starts(text: str) -> list[int]:
     """Char offsets at which each line starts (lines end at ``\\n``)."""
-    if text.isascii() and len(text) > 100_000:
-        import numpy as np
+    if len(text) > 100_000:
+        from postproc.krl.textindex import ascii_index
 
-        nl = np.flatnonzero(np.frombuffer(text.encode("ascii"), dtype=np.uint8) == 10)
-        return [0] + (nl + 1).tolist()
+        index = ascii_index(text)
+        if index is not None:
+            return [0] + (index[1] + 1).tolist()
     starts = [0]
     find = text.find
     pos = find("\n")
