@@ -103,6 +103,11 @@ def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, n
     length = np.linalg.norm(p1 - p0, axis=1)
     if has_aux.any():  # arcs are longer than their chords: use the arc through the aux point
         length[has_aux] = np.maximum(length[has_aux], _arc_length(p0[has_aux], toolpath.aux[seg[has_aux], :3], p1[has_aux]))
+    if toolpath.arc is not None:
+        ca = np.isfinite(toolpath.arc[seg, 6])
+        if ca.any():
+            radius = np.linalg.norm(p0[ca] - toolpath.arc[seg[ca], :3], axis=1)
+            length[ca] = np.abs(toolpath.arc[seg[ca], 6]) * radius
     R0 = Rotation.from_matrix(T0[:, :3, :3])
     R1 = Rotation.from_matrix(T1[:, :3, :3])
     rel = (R0.inv() * R1).as_rotvec()
@@ -120,6 +125,16 @@ def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, n
     arc = has_aux[owner]
     if arc.any():
         pos[arc] = _arc_points(p0[owner[arc]], toolpath.aux[seg[owner[arc]], :3], p1[owner[arc]], t[arc])
+    if toolpath.arc is not None:
+        # CIRC with CA: the arc as extract computed it (a full circle has no three-point form)
+        with_arc = np.isfinite(toolpath.arc[seg[owner], 6])
+        if with_arc.any():
+            a = toolpath.arc[seg[owner[with_arc]]]
+            centre, normal, sweep = a[:, :3], a[:, 3:6], a[:, 6]
+            u0 = p0[owner[with_arc]] - centre
+            v = np.cross(normal, u0)
+            phi = sweep * t[with_arc]
+            pos[with_arc] = centre + u0 * np.cos(phi)[:, None] + v * np.sin(phi)[:, None]
     rotvec = np.where(constant[owner][:, None], 0.0, rel[owner] * t[:, None])
     R = (R0[owner] * Rotation.from_rotvec(rotvec)).as_matrix()
     T = np.zeros((owner.size, 4, 4))

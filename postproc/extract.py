@@ -171,6 +171,7 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
         symbols=tuple(symbol_names),
         external=cols["external"],
         external_axes=tuple(cell.external_axes),
+        arc=cols["arc"],
     )
 
 
@@ -191,6 +192,7 @@ _COLUMNS = {
     "ref_kind": ((), np.int8),
     "ref": ((), np.int64),
     "external": ((6,), np.float64),
+    "arc": ((7,), np.float64),
 }
 
 
@@ -373,6 +375,7 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
         "ref_kind": np.full(n, REF_ROW, dtype=np.int8),
         "ref": np.arange(st.first, st.stop, dtype=np.int64),
         "external": t.values[sl, 6:12].copy(),
+        "arc": np.full((n, 7), np.nan),
     }
 
 
@@ -430,6 +433,36 @@ def _resolve(src: Program, span, value, symbols: _Symbols, symbol_names: list[st
     raise _err(src, span, "this motion's target is not a point")
 
 
+def _circular_angle(src: Program, st: Motion, start: np.ndarray, aux: np.ndarray, end: np.ndarray):
+    """CIRC with CA: the motion runs CA degrees along the circle through start, auxiliary and
+    end point, from the start, in the direction of the auxiliary point (negative CA: the other
+    way); the programmed end point only fixes the circle and the end orientation. Returns the
+    actual end (position on the circle, programmed orientation) and an auxiliary point at CA/2."""
+    from postproc.check import _circle
+
+    ca = st.circ_angle
+    if not isinstance(ca, (int, float)) or isinstance(ca, bool) or not math.isfinite(float(ca)):
+        raise _err(src, st.span, "the circular angle CA must be a number (degrees)")
+    if start is None:
+        raise _err(src, st.span, "a CIRC needs a previous Cartesian target")
+    p0, pa, p1 = start[None, :3], aux[None, :3], end[None, :3]
+    centre, _, normal, u0, sweep = _circle(p0, pa, p1)
+    if not np.isfinite(centre).all():
+        raise _err(src, st.span, "start, auxiliary and end point of this CIRC lie on one line")
+    angle = math.radians(float(ca)) * (1.0 if sweep[0] >= 0 else -1.0)
+    v = np.cross(normal[0], u0[0])
+
+    def on_circle(phi: float) -> np.ndarray:
+        return centre[0] + u0[0] * math.cos(phi) + v * math.sin(phi)
+
+    new_end = end.copy()
+    new_end[:3] = on_circle(angle)
+    new_aux = aux.copy()
+    new_aux[:3] = on_circle(angle / 2.0)
+    arc = np.r_[centre[0], normal[0], angle]
+    return new_end, new_aux, arc
+
+
 def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, symbol_names, robot):
     agg, ref_kind, ref = _resolve(src, st.span, st.target, symbols, symbol_names)
     if agg is None:
@@ -445,6 +478,7 @@ def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, s
     joint = np.full(6, np.nan)
     is_axis = any(k in nums for k in AXIS_FIELDS)
     aux = np.full(6, np.nan)
+    arc = np.full(7, np.nan)
     if is_axis:
         if st.kind.endswith("_REL"):
             raise _err(src, st.span, f"{st.kind} with axis values is not supported: write the axis target")
@@ -474,6 +508,8 @@ def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, s
                 aux = _relative_target(state.xyzabc, np.where(np.isnan(aux_given), 0.0, aux_given), "BASE")
             else:
                 aux = np.where(np.isnan(aux_given), state.xyzabc if state.xyzabc is not None else np.nan, aux_given)
+            if st.circ_angle is not None:
+                target, aux, arc = _circular_angle(src, st, state.xyzabc, aux, target)
         state.xyzabc = target.copy()
         state.q = None
     status = int(nums["S"]) if "S" in nums else -1
@@ -497,6 +533,7 @@ def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, s
         "ref_kind": one(ref_kind, np.int8),
         "ref": one(ref),
         "external": np.array([[nums.get(f"E{k}", np.nan) for k in range(1, 7)]]),
+        "arc": arc[None, :],
     }
 
 

@@ -184,6 +184,11 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     from postproc.calibration import compensate
 
     cart = ~toolpath.is_joint
+    if toolpath.arc is not None and np.isfinite(toolpath.arc[:, 6]).any():
+        line = int(toolpath.line[np.argmax(np.isfinite(toolpath.arc[:, 6]))])
+        return toolpath, configure(robot, toolpath, settings.configure_settings()), None, np.full(len(toolpath), np.nan), [
+            Problem(line, FLAG_COMPENSATION, "a CIRC with CA cannot be compensated (its end point only fixes the circle): "
+                    "write the end point instead of CA", True)]
     nominal = toolpath.flange2robot.copy()
     nominal[cart] = calib.world2robot @ nominal[cart]
     tp_nominal = toolpath.with_(flange2robot=nominal)

@@ -93,6 +93,7 @@ class Toolpath:
     symbols: tuple[str, ...]
     external: np.ndarray | None = None  # (N, 6) E1..E6 as written (mm or deg), NaN where absent
     external_axes: tuple = ()  # the cell's postproc.external.ExternalAxis models
+    arc: np.ndarray | None = None  # (N, 7) CIRC with CA: centre xyz, normal xyz (BASE), sweep rad; NaN otherwise
 
     def __len__(self) -> int:
         return int(self.line.shape[0])

@@ -299,3 +299,26 @@ def test_collisions_refuse_unless_allowed(tmp_path: Path, capsys) -> None:
     code, _, err = run(["check", str(SAMPLES / "cone_spiral.src"), "--robot", ROBOT, "--geometry",
                         str(SAMPLES / "collision" / "cone_spiral_cell.toml"), "--no-timing"], capsys)
     assert code == 0, err
+
+
+CIRC_PROGRAM = """DEF circ( )
+$BASE = {{X 1800, Y 0, Z 800, A 0, B 0, C 180}}
+$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}
+$VEL.CP = 0.1
+PTP {{X 100, Y 0, Z 0, A 0, B -90, C 0}}
+CIRC {{X 0, Y 100, Z 0}}, {{X -100, Y 0, Z 0}}, CA {ca}
+END
+"""
+
+
+@pytest.mark.parametrize("ca,end", [(360, (100, 0, 0)), (90, (0, 100, 0)), (270, (0, -100, 0)), (-90, (0, -100, 0))])
+def test_circ_with_circular_angle(tmp_path: Path, ca: float, end) -> None:
+    src = tmp_path / "circ.src"
+    src.write_text(CIRC_PROGRAM.format(ca=ca))
+    result = postproc.convert(src, ROBOT, write=False, report=tmp_path / "r.json")
+    assert not result.errors, result.problems
+    tp = result.toolpath
+    assert tp.target[-1, :3] == pytest.approx(end, abs=1e-9)
+    # the whole arc is sampled: a full circle of radius 100 mm at 5 mm steps
+    samples = json.loads((tmp_path / "r.json").read_text())["summary"]["samples_checked"]
+    assert samples >= int(abs(ca) / 360 * 2 * np.pi * 100 / 5) - 2
