@@ -146,6 +146,8 @@ def scan(text: str) -> FastLines:
         motions = _scan_motions(text)
     eq_lines = _lines_with(text, "=")
     assigned = _scan_point_assignments(text, eq_lines) + _scan_scalar_assignments(text, eq_lines)
+    if "CIRC" in text or "circ" in text or "Circ" in text:
+        assigned += _scan_circ(text)
     if not assigned:
         return motions
     # the scans take disjoint lines: merge them in source order
@@ -394,4 +396,71 @@ def _scan_scalar_assignments(text: str, lines=None) -> list[tuple[int, int, obje
         target = "".join(m.group("lv").split()).upper()
         span = Span(line_no, column, start, m.end("val"))
         out.append((m.start(), m.end(), Assignment(target, value, span, m.start("val"), m.end("val"))))
+    return out
+
+
+# ``CIRC {X .., Y ..}, {X .., Y .., ...}[, CA 90][ C_DIS]``: the arcs of G-code made KRL.
+_CIRC_NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
+CIRC_RE = re.compile(
+    r"^[ \t]*(?P<kind>SCIRC|CIRC)(?![A-Za-z0-9_$])[ \t]*(?P<aux>\{(?P<auxbody>[^{}:;\"'\r\n]*)\})[ \t]*,[ \t]*"
+    r"(?P<end>\{(?P<endbody>[^{}:;\"'\r\n]*)\})"
+    r"(?:[ \t]*,[ \t]*(?P<ca_kw>CA)(?![A-Za-z0-9_$])[ \t]*(?P<ca>" + _CIRC_NUM + r"))?"
+    r"(?:[ \t]*(?P<approx>" + _APPROX_ALT + r")(?![A-Za-z0-9_$]))?"
+    r"[ \t]*(?:;[^\r\n]*)?\r?$",
+    re.MULTILINE | re.IGNORECASE,
+)
+
+
+def _aggregate_at(body: str, body_start: int):
+    """The Aggregate of a brace body of plain numeric fields (positions in the text), or None."""
+    from postproc.krl.ir import Aggregate, Field
+
+    fields = []
+    pos = 0
+    if not body.strip():
+        return None
+    for piece in body.split(","):
+        fm = _AGG_FIELD_RE.fullmatch(piece)
+        if fm is None:
+            return None
+        number_text = fm.group(4)
+        number = int(number_text) if _DIGITS_RE.fullmatch(number_text) else float(number_text)
+        if fm.group(3) == "-":
+            number = -number
+        fields.append(Field(fm.group(1).upper(), number, body_start + pos + fm.start(2), body_start + pos + fm.end(2)))
+        pos += len(piece) + 1
+    return Aggregate(None, tuple(fields))
+
+
+def _scan_circ(text: str) -> list[tuple[int, int, object]]:
+    """``(line_start, line_end, Motion)`` for each CIRC / SCIRC line of two numeric aggregates."""
+    from postproc.krl.ir import Motion, Span
+
+    out: list[tuple[int, int, object]] = []
+    line_no = 1
+    counted_to = 0
+    for m in CIRC_RE.finditer(text):
+        aux = _aggregate_at(m.group("auxbody"), m.start("auxbody"))
+        end = _aggregate_at(m.group("endbody"), m.start("endbody")) if aux is not None else None
+        if end is None:
+            continue
+        ca = None
+        last = m.end("end")
+        if m.group("ca") is not None:
+            t = m.group("ca")
+            sign = -1 if t.startswith("-") else 1
+            body = t.lstrip("+-")
+            value = int(body) if _DIGITS_RE.fullmatch(body) else float(body)
+            ca = sign * value if t[0] in "+-" else value
+            last = m.end("ca")
+        approx = ()
+        if m.group("approx") is not None:
+            approx = (m.group("approx").upper(),)
+            last = m.end("approx")
+        start = m.start("kind")
+        line_no += text.count("\n", counted_to, start)
+        counted_to = start
+        column = start - (text.rfind("\n", 0, start) + 1) + 1
+        motion = Motion(m.group("kind").upper(), (aux, end), Span(line_no, column, start, last), ca, approx)
+        out.append((m.start(), m.end(), motion))
     return out

@@ -46,6 +46,10 @@ def motion_line(draw) -> str:
         name = draw(st.sampled_from(["P", "gfCNCPoint6", "pts", "IF", "LIN"]))
         idx = draw(st.integers(0, 30000))
         return f"{draw(BLANK)}{name}[{idx}]{draw(BLANK)}={draw(BLANK)}{{{draw(aggregate_body())}}}"
+    if draw(st.integers(0, 5)) == 0:  # an arc of two aggregates, as G-code output writes them
+        ca = draw(st.sampled_from(["", ", CA 90", ",CA -45.5", ", CA +1e2", ", CA - 5", " CA 90"]))
+        kind = draw(st.sampled_from(["CIRC", "circ", "SCIRC", "CIRC_REL"]))
+        return f"{draw(BLANK)}{kind} {{{draw(aggregate_body())}}}{draw(BLANK)},{draw(BLANK)}{{{draw(aggregate_body())}}}{ca}{draw(st.sampled_from(APPROX))}"
     kind = draw(st.sampled_from(KINDS))
     comment = draw(st.sampled_from(["", " ; cut", ";", " ;FOLD x;%{PE}"]))
     return f"{draw(BLANK)}{kind}{draw(BLANK)}{{{draw(aggregate_body())}}}{draw(st.sampled_from(APPROX))}{draw(BLANK)}{comment}"
