@@ -116,7 +116,7 @@ def unwrap(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def _track_wrist(sol: np.ndarray, chain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _track_wrist(sol: np.ndarray, chain: np.ndarray, branch_ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Follow the wrist continuously through A5 = 0 inside each chain.
 
     Branch b and b ^ 4 are the two wrist solutions (θ4 ± π, −θ5, θ6 ± π) of one arm
@@ -124,13 +124,15 @@ def _track_wrist(sol: np.ndarray, chain: np.ndarray) -> tuple[np.ndarray, np.nda
     other without any jump, so inside a chain a state follows whichever of the pair is
     nearer to its previous joints. By symmetry the swap at point i is the same for b
     and b ^ 4, so the parity is a cumulative XOR along the chain, vectorized.
-    Returns the tracked solutions (N, B, n) and the branch index each one is (N, B).
+    ``branch_ids`` (B,): the solver's branch of each column (default 0..7), pairs b, b ^ 4 both present.
+    Returns the tracked solutions (N, B, n) and the column each one is (N, B).
     """
     n, nb, _ = sol.shape
+    ids = np.arange(nb) if branch_ids is None else np.asarray(branch_ids)
     idx = np.broadcast_to(np.arange(nb), (n, nb)).copy()
-    if nb != 8 or n < 2:
+    if n < 2 or not np.all(np.isin(ids ^ 4, ids)):  # palletizers: no wrist pair
         return sol, idx
-    partner = np.arange(nb) ^ 4
+    partner = np.searchsorted(ids, ids ^ 4)
     same = _wrapped_distance(sol[1:], sol[:-1])  # (N-1, B)
     swap_d = _wrapped_distance(sol[1:, partner], sol[:-1])
     swap = np.zeros((n, nb), dtype=np.int64)
@@ -156,7 +158,15 @@ def _turn_offsets(robot) -> np.ndarray:
 def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = ConfigureSettings()) -> Configuration:
     n = len(toolpath)
     nax = robot.n_axes
-    sol = all_solutions(robot, toolpath)  # (N, B, n)
+    sol_all = all_solutions(robot, toolpath)  # (N, B, n)
+    # branches no point can use are dropped (both wrist solutions of an arm branch stay
+    # together): half the work where the path lies in front of the robot
+    usable = np.isfinite(sol_all).all(axis=2).any(axis=0)
+    if sol_all.shape[1] == 8:
+        usable |= usable[np.arange(8) ^ 4]
+    branch_ids = np.flatnonzero(usable) if usable.any() else np.arange(sol_all.shape[1])
+    sol = sol_all[:, branch_ids] if branch_ids.size < sol_all.shape[1] else sol_all
+    del sol_all
     nb = sol.shape[1]
     chain = chains_of(toolpath)
     if n == 0:
@@ -166,7 +176,8 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     starts = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
     ends = np.r_[starts[1:], n] - 1
 
-    sol, used_branch = _track_wrist(sol, chain)
+    sol, used_column = _track_wrist(sol, chain, branch_ids)
+    used_branch = branch_ids[used_column]
     finite = np.isfinite(sol).all(axis=2)  # (N, B)
     filled = np.where(np.isfinite(sol), sol, 0.0)
     unwrapped = unwrap(filled)
@@ -203,7 +214,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     status_ok = np.ones((n_chains, nb), dtype=bool)
     has_s = S_prog >= 0
     if has_s.any():
-        status_ok[has_s] = robot.branches_matching_status(S_prog[has_s])
+        status_ok[has_s] = robot.branches_matching_status(S_prog[has_s])[:, branch_ids]
     turn_ok = np.ones((n_chains, nb, offsets.shape[0]), dtype=bool)
     has_t = T_prog >= 0
     if has_t.any():

@@ -118,7 +118,8 @@ def verify(
     diff = np.abs(q - expected_joints)
     cont = tp.continuous & ~joint
     # continuous points: unwrap each to the expected value's turn (the controller moves continuously)
-    wrapped = np.abs(np.mod(q - expected_joints + math.pi, TWO_PI) - math.pi)
+    delta = q - expected_joints
+    wrapped = np.abs(delta - TWO_PI * np.rint(delta / TWO_PI))
     diff = np.where(cont[:, None], wrapped, diff)
     bad = ~(np.nanmax(np.where(np.isnan(q), np.inf, diff), axis=1) <= settings.joint_tol_rad)
     unreachable = np.isnan(q).any(axis=1)
@@ -141,7 +142,8 @@ def verify(
 
 def _nearest(sol: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Per row, the solution (of (M, B, n)) nearest to ``ref`` (M, n) modulo full turns, moved to ref's turn."""
-    d = np.abs(np.mod(sol - ref[:, None, :] + math.pi, TWO_PI) - math.pi).max(axis=2)
+    diff = sol - ref[:, None, :]
+    d = np.abs(diff - TWO_PI * np.rint(diff / TWO_PI)).max(axis=2)
     d = np.where(np.isnan(d), np.inf, d)
     b = np.argmin(d, axis=1)
     q = sol[np.arange(len(sol)), b]
