@@ -142,6 +142,9 @@ def verify(
 
 def _nearest(sol: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Per row, the solution (of (M, B, n)) nearest to ``ref`` (M, n) modulo full turns, moved to ref's turn."""
+    usable = np.isfinite(sol[:, :, 0]).any(axis=0)
+    if usable.any() and not usable.all():  # branches no row can use: skip them
+        sol = sol[:, usable]
     diff = sol - ref[:, None, :]
     d = np.abs(diff - TWO_PI * np.rint(diff / TWO_PI)).max(axis=2)
     d = np.where(np.isnan(d), np.inf, d)
