@@ -24,17 +24,16 @@ Reading is the only file access; :func:`postproc.collision.check_collisions` is 
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from fnmatch import fnmatchcase
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from postproc.collision.shapes import SHAPES, MeshError, Shape, load_mesh, primitive
+from postproc.tomlreader import TomlReader
 from postproc.errors import InputError
 from postproc.kinematics.frames import pose_from_xyzabc
 
@@ -108,62 +107,10 @@ class CellGeometry:
         return tuple(b.name for b in self.tool) or ("tool",)
 
 
-class _Reader:
-    def __init__(self, path: Path):
-        self.path = path
+class _Reader(TomlReader):
+    """Typed access to the file's tables; errors name the file and the dotted key."""
 
-    def fail(self, key: str, msg: str) -> CellGeometryError:
-        return CellGeometryError(f"{self.path}: {key}: {msg}" if key else f"{self.path}: {msg}")
-
-    def keys(self, table: dict, allowed: set[str], where: str) -> None:
-        for k in table:
-            if k not in allowed:
-                full = f"{where}.{k}" if where else k
-                raise self.fail(full, f"unknown key (allowed here: {', '.join(sorted(allowed))})")
-
-    def get(self, table: dict, key: str, where: str, default: Any = ...) -> Any:
-        if key not in table:
-            if default is ...:
-                raise self.fail(f"{where}.{key}" if where else key, "missing")
-            return default
-        return table[key]
-
-    def num(self, table: dict, key: str, where: str, default: Any = ..., positive: bool = False) -> float:
-        v = self.get(table, key, where, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.fail(f"{where}.{key}", f"must be a finite number, got {v!r}")
-        if positive and v <= 0:
-            raise self.fail(f"{where}.{key}", f"must be positive, got {v!r}")
-        return float(v)
-
-    def vec(self, table: dict, key: str, where: str, n: int, default: Any = ..., positive: bool = False) -> NDArray[np.float64]:
-        v = self.get(table, key, where, default)
-        ok = isinstance(v, list) and len(v) == n and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
-        arr = np.asarray(v, dtype=np.float64) if ok else None
-        if arr is None or not np.all(np.isfinite(arr)):
-            raise self.fail(f"{where}.{key}", f"must be a list of {n} finite numbers, got {v!r}")
-        if positive and not np.all(arr > 0):
-            raise self.fail(f"{where}.{key}", f"every value must be positive, got {v!r}")
-        return arr
-
-    def text(self, table: dict, key: str, where: str, default: Any = ...) -> str:
-        v = self.get(table, key, where, default)
-        if not isinstance(v, str) or not v.strip():
-            raise self.fail(f"{where}.{key}" if where else key, f"must be a non-empty string, got {v!r}")
-        return v
-
-    def table(self, table: dict, key: str, where: str, default: Any = ...) -> dict:
-        v = self.get(table, key, where, default)
-        if not isinstance(v, dict):
-            raise self.fail(f"{where}.{key}" if where else key, "must be a table")
-        return v
-
-    def tables(self, table: dict, key: str, where: str) -> list[dict]:
-        v = self.get(table, key, where, [])
-        full = f"{where}.{key}" if where else key
-        if not isinstance(v, list) or not all(isinstance(e, dict) for e in v):
-            raise self.fail(full, f"must be an array of tables ([[{full}]])")
-        return v
+    error = CellGeometryError
 
 
 def _body(rd: _Reader, t: dict, where: str, frames: dict[str, NDArray[np.float64]], tool: bool) -> Body:

@@ -13,11 +13,11 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from postproc.tomlreader import TomlReader
 from postproc.errors import InputError, RobotFileError
 from postproc.kinematics import chain as chain_mod
 from postproc.kinematics import kuka, opw, palletizer
@@ -269,55 +269,10 @@ _LINK_KINDS = ("capsule", "cylinder", "mesh", "none")
 _MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
 
 
-class _Reader:
-    """Typed access to a parsed TOML table with errors that name the file and the dotted key."""
+class _Reader(TomlReader):
+    """Typed access to the file's tables; errors name the file and the dotted key."""
 
-    def __init__(self, path: Path):
-        self.path = path
-
-    def fail(self, key: str, msg: str) -> RobotFileError:
-        return RobotFileError(f"{self.path}: {key}: {msg}")
-
-    def keys(self, table: dict, allowed: set[str], where: str) -> None:
-        for k in table:
-            if k not in allowed:
-                full = f"{where}.{k}" if where else k
-                raise self.fail(full, f"unknown key (allowed here: {', '.join(sorted(allowed))})")
-
-    def get(self, table: dict, key: str, where: str, default: Any = ...) -> Any:
-        if key not in table:
-            if default is ...:
-                raise self.fail(f"{where}.{key}" if where else key, "missing")
-            return default
-        return table[key]
-
-    def num(self, table: dict, key: str, where: str, default: Any = ...) -> float:
-        v = self.get(table, key, where, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.fail(f"{where}.{key}", f"must be a finite number, got {v!r}")
-        return float(v)
-
-    def vec(self, table: dict, key: str, where: str, n: int, default: Any = ...) -> NDArray[np.float64]:
-        v = self.get(table, key, where, default)
-        try:
-            arr = np.asarray(v, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise self.fail(f"{where}.{key}", f"must be a list of {n} numbers") from None
-        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-            raise self.fail(f"{where}.{key}", f"must be a list of {n} finite numbers, got {v!r}")
-        return arr
-
-    def text(self, table: dict, key: str, where: str, default: Any = ...) -> str:
-        v = self.get(table, key, where, default)
-        if not isinstance(v, str) or not v.strip():
-            raise self.fail(f"{where}.{key}" if where else key, f"must be a non-empty string, got {v!r}")
-        return v
-
-    def table(self, table: dict, key: str, where: str, default: Any = ...) -> dict:
-        v = self.get(table, key, where, default)
-        if not isinstance(v, dict):
-            raise self.fail(f"{where}.{key}" if where else key, "must be a table")
-        return v
+    error = RobotFileError
 
 
 def _sign(rd: _Reader, v: float, key: str) -> float:
