@@ -105,10 +105,12 @@ def row_target_edits(
     table = program.motions
     text = program.text
     rows = np.asarray(rows, dtype=np.int64)
-    formatted = format_numbers(values)
     width = values.shape[1]
     old_values = table.values[rows]
     changed = ~np.isnan(values) & (values != old_values)
+    # only the numbers that change are formatted (a large program often changes few)
+    flat_changed = np.flatnonzero(changed.ravel())
+    formatted = dict(zip(flat_changed.tolist(), format_numbers(values.ravel()[flat_changed])))
     st_changed = np.zeros(len(rows), dtype=bool)
     if status is not None:
         st_changed |= (status >= 0) & (status != table.status[rows]) & ((table.mask[rows] & MASK_S) != 0)
