@@ -27,6 +27,9 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="postproc", description="CAM post-processing for industrial robots.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    from postproc import __version__
+
+    parser.add_argument("--version", action="version", version=f"postproc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
