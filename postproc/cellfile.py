@@ -13,6 +13,9 @@ It holds what a CAM plugin would otherwise repeat on every call, so the call is 
     max_lines = 1400
     max_bytes = 4000000
     report = "report.json"
+    points = "inline"                    # programs written from G-code: "inline" or "dat"
+    rapid = "lin"                        # G0 as "lin" or "ptp"
+    arcs = "circ"                        # G2/G3 as "circ" or "lin"
 
     [checks]
     margin_deg = 1.0
@@ -46,7 +49,7 @@ from postproc.errors import InputError
 CELL_FILE = "postproc.toml"
 _TOP = {"robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict,
         "external_axes": list, "geometry": str}
-_OUTPUT = {"dir": str, "max_lines": int, "max_bytes": int, "report": str}
+_OUTPUT = {"dir": str, "max_lines": int, "max_bytes": int, "report": str, "points": str, "rapid": str, "arcs": str}
 _CHECKS = {"margin_deg": (int, float), "wrist_deg": (int, float), "shoulder_mm": (int, float), "elbow_deg": (int, float),
            "sample_mm": (int, float), "sample_deg": (int, float), "strict": bool}  # fmt: skip
 
@@ -100,6 +103,13 @@ def load_cell_file(path: str | Path | None) -> dict:
     for key in ("max_lines", "max_bytes"):
         if key in output:
             out[key] = output[key]
+    # output style of programs postproc writes anew (from G-code): points inline or in the .dat,
+    # G0 as LIN or PTP, arcs as CIRC or linearised
+    for key, allowed in (("points", ("inline", "dat")), ("rapid", ("lin", "ptp")), ("arcs", ("circ", "lin"))):
+        if key in output:
+            if output[key] not in allowed:
+                raise InputError(f"{p}: output.{key}: expected one of {', '.join(allowed)}, got {output[key]!r}")
+            out[f"gcode_{key}"] = output[key]
     for key, value in doc.get("checks", {}).items():
         out[key] = value
     if "external_axes" in doc:

@@ -96,8 +96,9 @@ def resolve(args: argparse.Namespace, write: bool) -> dict:
         "clearance_mm": args.clearance,
         "allow_collisions": args.allow_collisions,
         "gcode": {
-            "machine": args.machine, "dialect": args.dialect, "rapid": args.rapid, "arcs": args.arcs,
-            "chord_mm": args.chord, "points": args.points, "offsets": args.offsets,
+            "machine": args.machine, "dialect": args.dialect, "rapid": args.rapid or cell.get("gcode_rapid"),
+            "arcs": args.arcs or cell.get("gcode_arcs"), "chord_mm": args.chord,
+            "points": args.points or cell.get("gcode_points"), "offsets": args.offsets,
             "tool_table": args.tool_table, "mcodes": args.mcodes,
         },
         "report": args.report or (cell.get("report") if write else None),

@@ -111,3 +111,15 @@ def test_no_robot_anywhere(tmp_path: Path, capsys) -> None:
     finally:
         os.chdir(cwd)
     assert code == 2 and "no robot" in capsys.readouterr().err
+
+
+def test_cell_file_output_style_for_gcode(tmp_path: Path, capsys) -> None:
+    (tmp_path / "cell.toml").write_text(
+        'robot = "kuka_kr210_2"\ntool = "0,0,200,0,0,0"\nbase = "1800,0,600,0,0,0"\n[output]\npoints = "dat"\n'
+    )
+    code = main(["convert", str(SAMPLES / "gcode" / "demo_part.ngc"), "--cell", str(tmp_path / "cell.toml"), "-o", str(tmp_path / "o"), "--no-timing"])
+    assert code == 0, capsys.readouterr().err
+    assert (tmp_path / "o" / "demo_part.dat").exists()  # points declared in the .dat
+    (tmp_path / "bad.toml").write_text('robot = "kuka_kr210_2"\n[output]\npoints = "sideways"\n')
+    assert main(["check", str(SAMPLES / "wrist_pass.src"), "--cell", str(tmp_path / "bad.toml")]) == 2
+    assert "output.points: expected one of inline, dat" in capsys.readouterr().err
