@@ -31,8 +31,45 @@ _CLASS[ord("$")] = 4
 SKELETON_WIDTH = 128  # longer skeletons go to the line-by-line path
 
 
+CHUNK_CHARS = 8_000_000  # texts above 3 chunks are scanned in chunks: bounded work arrays, fewer page faults
+
+
 def scan(text: str, line_scanner):
     """``FastLines`` of the motion lines of ``text``, or None when the text is not ASCII.
+
+    A large text is scanned in chunks of whole lines (about CHUNK_CHARS each) and the chunks'
+    results are joined, offsets shifted."""
+    from postproc.krl.fastpath import FastLines
+
+    if len(text) <= CHUNK_CHARS * 3:
+        return _scan_chunk(text, line_scanner)
+    if not text.isascii():
+        return None
+    parts = []
+    pos = 0
+    n = len(text)
+    while pos < n:
+        cut = text.find("\n", min(pos + CHUNK_CHARS, n))
+        stop = n if cut < 0 else cut + 1
+        chunk = _scan_chunk(text[pos:stop], line_scanner)
+        if chunk is None:  # pragma: no cover - an ASCII chunk of an ASCII text
+            return None
+        parts.append((pos, chunk))
+        pos = stop
+    starts: list[int] = []
+    ends: list[int] = []
+    cols: dict[str, list] = {}
+    for offset, chunk in parts:
+        starts.extend(x + offset for x in chunk.line_starts)
+        ends.extend(x + offset for x in chunk.line_ends)
+        for k, v in chunk.columns.items():
+            cols.setdefault(k, []).append(v + offset if k in ("start", "end") else v)
+    columns = {k: np.concatenate(v) for k, v in cols.items()}
+    return FastLines(starts, ends, list(range(len(starts))), columns)
+
+
+def _scan_chunk(text: str, line_scanner):
+    """``scan`` of one text (or chunk of whole lines).
 
     ``line_scanner`` is ``fastpath._scan_motions`` (the line-by-line path), used for the
     representatives of each skeleton and for the lines this scanner declines."""

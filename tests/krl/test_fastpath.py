@@ -156,3 +156,21 @@ def test_bulk_scanner_on_the_corpus_and_the_benchmark_program() -> None:
         assert bulk.line_starts == line.line_starts
         for key, a in line.columns.items():
             assert np.array_equal(a, bulk.columns[key], equal_nan=a.dtype.kind == "f"), key
+
+
+def test_bulk_scanner_in_chunks_equals_one_pass(monkeypatch) -> None:
+    import sys
+    from pathlib import Path
+
+    from postproc.krl import fastpath, fastscan
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from parse_krl import generate
+
+    text = generate(20000)
+    whole = fastscan.scan(text, fastpath._scan_motions)
+    monkeypatch.setattr(fastscan, "CHUNK_CHARS", 50_000)
+    chunked = fastscan.scan(text, fastpath._scan_motions)
+    assert chunked.line_starts == whole.line_starts and chunked.line_ends == whole.line_ends
+    for key, a in whole.columns.items():
+        assert np.array_equal(a, chunked.columns[key], equal_nan=a.dtype.kind == "f"), key
