@@ -293,44 +293,14 @@ def convert_bytes(data: bytes, name: str, robot, **options) -> ConvertResult:
     return convert_programs([program], robot, source_path=name, input_paths=(), **options)
 
 
-def convert(
-    program_path,
-    robot,
-    *,
-    tool=None,
-    base=None,
-    config=None,
-    outdir: str | Path = "out",
-    report: str | Path | None = None,
-    settings: Settings = Settings(),
-    write: bool = True,
-    force: bool = False,
-    max_lines: int | None = None,
-    max_bytes: int | None = None,
-    progress=None,
-    calibration=None,
-    trajectory: str | Path | None = None,
-    external_axes=(),
-    extrapolate: str | None = None,
-    cal_orientation: str = "refuse",
-    max_correction_mm: float = 5.0,
-    geometry=None,
-    clearance_mm: float = 5.0,
-    allow_collisions: bool = False,
-) -> ConvertResult:
-    """Convert one KRL program (and its .dat beside it); with ``write=False`` it only checks.
-    ``max_lines`` / ``max_bytes`` split a large program into a main program calling parts.
+def convert(program_path, robot, **options) -> ConvertResult:
+    """Convert one KRL program (and its .dat beside it); the options are those of
+    :func:`convert_programs` (``write=False`` only checks; ``max_lines`` / ``max_bytes`` split a
+    large program into a main program calling parts).
 
     Raises InputError (exit 2) for malformed input; findings are in the result."""
     programs = load_programs(program_path)
-    return convert_programs(
-        programs, robot, tool=tool, base=base, config=config, outdir=outdir, report=report,
-        settings=settings, write=write, force=force, source_path=str(program_path),
-        max_lines=max_lines, max_bytes=max_bytes, progress=progress, calibration=calibration,
-        trajectory=trajectory, external_axes=external_axes, extrapolate=extrapolate,
-        cal_orientation=cal_orientation, max_correction_mm=max_correction_mm,
-        geometry=geometry, clearance_mm=clearance_mm, allow_collisions=allow_collisions,
-    )
+    return convert_programs(programs, robot, source_path=str(program_path), **options)
 
 
 def convert_programs(

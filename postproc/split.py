@@ -20,8 +20,8 @@ from postproc.errors import InputError
 from postproc.krl import parse_text
 from postproc.krl.ir import Assignment, Declaration, Expr, Motion, MotionRows, Program, Verbatim
 from postproc.krl.source import encode
+from postproc.write_krl import KRL_NAME_MAX
 
-KRL_NAME_MAX = 24
 _OPEN = {"if", "for", "while", "loop", "repeat", "switch", "spline", "ptp_spline"}
 _CLOSE = {"endif", "endfor", "endwhile", "endloop", "until", "endswitch", "endspline"}
 
