@@ -16,7 +16,7 @@ from postproc.resources import robots_dir
 EXPECTED = {
     "kuka_kr6_r700_sixx", "kuka_kr16_2", "kuka_kr120_r2500_pro", "kuka_kr125_2", "kuka_kr210_2",
     "kuka_kr210_r2700_2", "kuka_kr210_r2700_extra", "abb_irb140", "abb_irb2400_10", "abb_irb4600_60_205",
-    "abb_irb460", "kuka_kr180_r3200_pa",
+    "abb_irb460", "kuka_kr180_r3200_pa", "kuka_kr300_r2500_ultra",
 }  # fmt: skip
 
 
