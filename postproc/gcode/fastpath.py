@@ -10,7 +10,7 @@ The fast path is an optimisation, not a second definition of G-code: a line is t
 only when the grammar (after LinuxCNC's normalisation) would parse it into exactly these
 words, and every other line is left to the grammar. Taken lines have: an optional line
 number N (first), an optional motion G0..G3 (written G0, G00, g1 ...), then any of
-X Y Z A B C I J K R E F in this order, each once, with a plain number (sign, digits, at
+X Y Z A B C U V W I J K R E F in this order, each once, with a plain number (sign, digits, at
 most one point; no blanks inside), blanks between words, nothing else (no comment).
 ``tests/gcode/test_fastpath.py`` proves the equivalence on the corpus and on generated
 lines.
@@ -25,7 +25,7 @@ from operator import itemgetter
 
 import numpy as np
 
-from postproc.gcode.ir import TABLE_LETTERS, WordTable
+from postproc.gcode.ir import LINE_ORDER, TABLE_LETTERS, WordTable
 
 _NUM = r"([+-]?+(?:[0-9]++\.?+[0-9]*+|\.[0-9]++))"
 _BLANK = r"[ \t]*+"
@@ -36,7 +36,7 @@ def _word(letter: str) -> str:
 
 
 def _plain(letters: str) -> str:
-    """The regex of a plain line whose words are among ``letters`` (in TABLE_LETTERS order)."""
+    """The regex of a plain line whose words are among ``letters`` (in LINE_ORDER)."""
     return (
         _BLANK
         + r"(?:[Nn]" + _BLANK + r"([0-9]++)" + _BLANK + r")?+"
@@ -53,17 +53,17 @@ def line_regex(letters: str) -> re.Pattern[str]:
     return re.compile(r"(?m)^(?:" + _plain(letters) + r"$|(.)[^\n]*+$)")
 
 
-PLAIN_RE = re.compile(_plain("".join(TABLE_LETTERS)))  # for tests: fullmatch of one line
+PLAIN_RE = re.compile(_plain("".join(LINE_ORDER)))  # for tests: fullmatch of one line
 _G_CODE = {"": -1, "0": 0, "1": 1, "2": 2, "3": 3}
 _VALUE_START = r"[ \t]*[-+.0-9]"
 
 
 def _letters_used(text: str) -> str:
-    """The TABLE_LETTERS that occur as a word (a letter before a number) in the text.
+    """The LINE_ORDER letters that occur as a word (a letter before a number) in the text.
 
     Only speed depends on this: a letter left out makes its lines go to the grammar."""
     out = []
-    for c in TABLE_LETTERS:
+    for c in LINE_ORDER:
         for ch in (c.upper(), c):
             if ch in text and re.search(re.escape(ch) + _VALUE_START, text):
                 out.append(c)

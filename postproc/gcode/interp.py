@@ -33,7 +33,9 @@ from postproc.gcode.source import error_at
 from postproc.gcode.toolpath import Event, GcodeToolpath
 
 INCH = 25.4
-AXES = "xyzabc"
+AXES = "xyzabcuvw"  # LinuxCNC's nine axes, in its parameter order; U V W only where Options.linear_axes has them
+LINEAR = (True, True, True, False, False, False, True, True, True)  # lengths (G20/G21), else degrees
+N_AXES = len(AXES)
 COORD_NAMES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")
 
 # Modal groups of the G-codes postproc executes (code = 10 x the G number).
@@ -74,6 +76,8 @@ CANNED = {730, 810, 820, 830, 850, 890}
 # Words each letter may carry (LinuxCNC check_other_codes); letters not listed are axes or G/M.
 WORD_LETTERS = set("abcdefghijklmpqrstuvwxyz@^")
 G83_RAPID_DELTA_INCH = 0.010
+_UVW_REFUSED = ("the {L} axis is not supported (postproc reads X Y Z A B C; a machine definition may map {L} "
+                "to an external axis: [[external]] word = \"{L}\", docs/gcode.md)")
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,8 @@ class Options:
     - ``block_delete``: skip lines starting with '/' (LinuxCNC's switch; off by default).
     - ``subroutine_dirs``: folders searched for ``NAME.ngc`` of ``o<NAME> call``.
     - ``tool_vector``: I J K on G0/G1 are tool-axis vectors (machine definitions saying so).
+    - ``linear_axes``: the U V W words accepted as linear axes (those a machine definition
+      maps to an external axis); the others are refused.
     - ``max_blocks``: refuse programs whose loops execute more blocks than this.
     """
 
@@ -109,6 +115,7 @@ class Options:
     block_delete: bool = False
     subroutine_dirs: tuple[str, ...] = ()
     tool_vector: bool = False
+    linear_axes: str = ""
     max_blocks: int = 50_000_000
 
 
@@ -181,7 +188,7 @@ class _Buffers:
         self.chunks.append({
             "line": np.fromiter((t[0] for t in p), np.int64, n),
             "motion": np.fromiter((t[1] for t in p), np.int8, n),
-            "end": np.array([t[2] for t in p], dtype=np.float64).reshape(n, 6),
+            "end": np.array([t[2] for t in p], dtype=np.float64).reshape(n, N_AXES),
             "centre": np.array([t[3] if t[3] is not None else (np.nan,) * 3 for t in p], dtype=np.float64).reshape(n, 3),
             "turns": np.fromiter((t[4] for t in p), np.int32, n),
             "plane": np.fromiter((t[5] for t in p), np.int8, n),
@@ -197,21 +204,28 @@ class _Buffers:
         self.chunks.append(chunk)
         self.count += chunk["n"]
 
-    def arrays(self, with_vector: bool) -> dict:
+    def arrays(self, with_vector: bool, with_uvw: bool = False) -> dict:
+        """The columns; ``end`` (N, 6) X..C, ``uvw`` (N, 3) U V W (with ``with_uvw``)."""
         self.flush()
         out = {}
         n_total = self.count
         specs = {"line": ((), np.int64, 0), "motion": ((), np.int8, 0), "end": ((6,), np.float64, np.nan),
+                 "uvw": ((3,), np.float64, np.nan),
                  "centre": ((3,), np.float64, np.nan), "turns": ((), np.int32, 0), "plane": ((), np.int8, 0),
                  "feed": ((), np.float64, np.nan), "tlo": ((3,), np.float64, 0.0), "vector": ((3,), np.float64, np.nan)}
         for key, (shape, dtype, fill) in specs.items():
-            if key == "vector" and not with_vector:
+            if (key == "vector" and not with_vector) or (key == "uvw" and not with_uvw):
                 continue
             arr = np.empty((n_total,) + shape, dtype)
             pos = 0
             for c in self.chunks:
                 n = c["n"]
-                v = c.get(key)
+                if key == "end":
+                    v = c["end"][:, :6]
+                elif key == "uvw":
+                    v = c["end"][:, 6:]
+                else:
+                    v = c.get(key)
                 if v is None:
                     arr[pos:pos + n] = fill
                 else:
@@ -230,7 +244,7 @@ class Interpreter:
         self.main = _context(program)
         self.path = program.path
         self.inch = options.units == "inch"
-        self.pos = np.zeros(6)
+        self.pos = np.zeros(N_AXES)
         self.start = self.pos.copy()
         self.absolute = True
         self.ij_absolute = False
@@ -240,9 +254,9 @@ class Interpreter:
         self.speed = 0.0
         self.motion = 800  # G80: no motion mode until the program sets one
         self.cs = 0
-        self.g5x = np.zeros((9, 6))
-        self.g92 = np.zeros(6)
-        self.g92_saved = np.zeros(6)
+        self.g5x = np.zeros((9, N_AXES))
+        self.g92 = np.zeros(N_AXES)
+        self.g92_saved = np.zeros(N_AXES)
         self.tlo = np.zeros(3)
         self.tools: dict[int, ToolEntry] = dict(options.tool_table or {})
         self.current_tool = 0
@@ -253,8 +267,8 @@ class Interpreter:
         self.numbered: dict[int, float] = {}
         self.globals: dict[str, float] = {}
         self.locals: dict[str, float] = {}
-        self.home28 = np.zeros(6)
-        self.home30 = np.zeros(6)
+        self.home28 = np.zeros(N_AXES)
+        self.home30 = np.zeros(N_AXES)
         self.frames: list[_Frame] = []
         self.buf = _Buffers()
         self.events: list[Event] = []
@@ -263,6 +277,7 @@ class Interpreter:
         self.blocks_run = 0
         self.percent_start = None
         self.tool_vector = options.tool_vector
+        self.linear_axes = options.linear_axes
         self.vector = np.full(3, np.nan)
         self.value_returned = 0.0
         self._init_parameters(options)
@@ -275,8 +290,8 @@ class Interpreter:
             key = name.upper().replace(" ", "")
             if key not in COORD_NAMES:
                 raise InputError(f"unknown work offset {name!r}: use G54 .. G59.3")
-            vals = list(values) + [0.0] * (6 - len(values))
-            self.g5x[COORD_NAMES.index(key)] = np.asarray(vals[:6], dtype=float)
+            vals = list(values) + [0.0] * (N_AXES - len(values))
+            self.g5x[COORD_NAMES.index(key)] = np.asarray(vals[:N_AXES], dtype=float)
         for index, value in (options.parameters or {}).items():
             self._set_number(int(index), float(value), from_file=True)
 
@@ -321,31 +336,31 @@ class Interpreter:
             return (entry.x, entry.y, entry.z)[index - 5401] / s
         if index == 5410:
             return self.tools.get(self.current_tool, ToolEntry()).diameter / s
-        if 5420 <= index <= 5425:
+        if 5420 <= index <= 5428:
             return self.program_position()[index - 5420]
         return self.numbered.get(index, 0.0)
 
     def _machine_param(self, vec: np.ndarray, j: int) -> float:
-        if j >= 6:
+        if j >= N_AXES:
             return 0.0
-        return vec[j] / self.scale if j < 3 else vec[j]
+        return vec[j] / self.scale if LINEAR[j] else vec[j]
 
     def _set_number(self, index: int, value: float, from_file: bool = False) -> None:
         s = 1.0 if from_file else self.scale
-        if 5161 <= index <= 5166:
-            self.home28[index - 5161] = value * (s if index - 5161 < 3 else 1.0)
-        elif 5181 <= index <= 5186:
-            self.home30[index - 5181] = value * (s if index - 5181 < 3 else 1.0)
-        elif 5211 <= index <= 5216:
-            self.g92_saved[index - 5211] = value * (s if index - 5211 < 3 else 1.0)
+        if 5161 <= index <= 5169:
+            self.home28[index - 5161] = value * (s if LINEAR[index - 5161] else 1.0)
+        elif 5181 <= index <= 5189:
+            self.home30[index - 5181] = value * (s if LINEAR[index - 5181] else 1.0)
+        elif 5211 <= index <= 5219:
+            self.g92_saved[index - 5211] = value * (s if LINEAR[index - 5211] else 1.0)
             if from_file:
                 self.g92[index - 5211] = self.g92_saved[index - 5211]
         elif index == 5220 and from_file:
             self.cs = max(0, min(8, round(value) - 1))
         elif 5221 <= index <= 5389:
             k, j = divmod(index - 5221, 20)
-            if j < 6:
-                self.g5x[k, j] = value * (s if j < 3 else 1.0)
+            if j < N_AXES:
+                self.g5x[k, j] = value * (s if LINEAR[j] else 1.0)
                 if k == self.cs:
                     self._mark_origin()
         self.numbered[index] = value
@@ -371,7 +386,7 @@ class Interpreter:
     def _predefined(self, name: str) -> float | None:
         p = self.program_position()
         table = {
-            "_x": p[0], "_y": p[1], "_z": p[2], "_a": p[3], "_b": p[4], "_c": p[5], "_u": 0.0, "_v": 0.0, "_w": 0.0,
+            "_x": p[0], "_y": p[1], "_z": p[2], "_a": p[3], "_b": p[4], "_c": p[5], "_u": p[6], "_v": p[7], "_w": p[8],
             "_metric": 0.0 if self.inch else 1.0, "_imperial": 1.0 if self.inch else 0.0,
             "_absolute": 1.0 if self.absolute else 0.0, "_incremental": 0.0 if self.absolute else 1.0,
             "_inverse_time": 1.0 if self.feed_mode == 93 else 0.0, "_units_per_minute": 1.0 if self.feed_mode == 94 else 0.0,
@@ -395,6 +410,7 @@ class Interpreter:
         """The current position in program coordinates and units (LinuxCNC's current_x ..)."""
         p = self.pos - self.origin
         p[:3] /= self.scale
+        p[6:] /= self.scale
         return p
 
     def _set_named(self, name: str, value: float) -> None:
@@ -821,8 +837,8 @@ class Interpreter:
         polar = "@" in w.vals or "^" in w.vals
         ijk = any(a in w.vals for a in "ijk")
         for letter in "uvw":
-            if letter in w.vals:
-                raise GcodeError(f"the {letter.upper()} axis is not supported (postproc reads X Y Z A B C)", w.cols[letter])
+            if letter in w.vals and letter not in self.linear_axes:
+                raise GcodeError(_UVW_REFUSED.format(L=letter.upper()), w.cols[letter])
         if polar:
             if self.plane != 0:
                 raise GcodeError("polar coordinates (@ ^) need the XY plane (G17)", w.cols.get("@", w.cols.get("^", 1)))
@@ -999,7 +1015,7 @@ class Interpreter:
         elif code in (920, 520):
             for j, a in enumerate(AXES):
                 if a in w.vals:
-                    v = w.vals[a] * (s if j < 3 else 1.0)
+                    v = w.vals[a] * (s if LINEAR[j] else 1.0)
                     if code == 920:
                         self.g92[j] = self.pos[j] - self.g5x[self.cs, j] - v
                     else:
@@ -1031,7 +1047,7 @@ class Interpreter:
                 raise GcodeError(f"G10 L{l_num} P{p:g}: P must be 0 to 9", w.cols.get("p", col))
             for j, a in enumerate(AXES):
                 if a in w.vals:
-                    v = w.vals[a] * (self.scale if j < 3 else 1.0)
+                    v = w.vals[a] * (self.scale if LINEAR[j] else 1.0)
                     if l_num == 2:
                         self.g5x[index, j] = v
                     else:
@@ -1063,12 +1079,12 @@ class Interpreter:
                 raise GcodeError("G53 in incremental distance mode (G91) is not allowed", 1)
             for j, a in enumerate(AXES):
                 if a in w.vals:
-                    end[j] = w.vals[a] * (s if j < 3 else 1.0) - (self.tlo[j] if j < 3 else 0.0)
+                    end[j] = w.vals[a] * (s if LINEAR[j] else 1.0) - (self.tlo[j] if j < 3 else 0.0)
             return end
         origin = self.origin
         for j, a in enumerate(AXES):
             if a in w.vals:
-                v = w.vals[a] * (s if j < 3 else 1.0)
+                v = w.vals[a] * (s if LINEAR[j] else 1.0)
                 end[j] = v + origin[j] if self.absolute else end[j] + v
         if "@" in w.vals or "^" in w.vals:
             px, py = (self.pos[:2] - origin[:2]) / s
@@ -1197,6 +1213,9 @@ class Interpreter:
         s = self.scale
         a1, a2, n = arcs.PLANE_AXES[self.plane]
         an = AXES[n]
+        for letter in "uvw":
+            if w.has(letter):
+                raise GcodeError(f"{letter.upper()} cannot move in a canned cycle", w.cols[letter])
         if not w.has("r"):
             if self.motion != code:
                 raise GcodeError("R clearance plane unspecified in canned cycle", col)
@@ -1331,6 +1350,23 @@ class Interpreter:
         mode = np.where(g >= 0, g * 10, -1)
         filled = _ffill_int(mode, self.motion)
         has_axis = ~np.isnan(vals[:, :6]).all(axis=1)
+        uvw_bad = None  # (row, letter): the first U V W word the machine does not map
+        if vals.shape[1] > COL["u"]:
+            uvw_given = ~np.isnan(vals[:, COL["u"]:COL["w"] + 1])
+            if uvw_given.any():
+                has_axis |= uvw_given.any(axis=1)
+                for k, letter in enumerate("uvw"):
+                    if letter not in self.linear_axes and uvw_given[:, k].any():
+                        row = int(np.argmax(uvw_given[:, k]))
+                        if uvw_bad is None or row < uvw_bad[0]:
+                            uvw_bad = (row, letter)
+        if uvw_bad is not None:  # refused at that row: the rows before it one by one (their errors come first)
+            row, letter = uvw_bad
+            for r in range(first, first + row):
+                self._error_row_line = int(t.line[r])
+                self._exec_block(_row_block(t, r))
+            self._error_row_line = int(lines[row])
+            raise GcodeError(_UVW_REFUSED.format(L=letter.upper()), _first_col(program, int(lines[row]), letter))
         has_ijk = ~np.isnan(vals[:, 6:9]).all(axis=1)
         has_r = ~np.isnan(vals[:, COL["r"]])
         has_e = ~np.isnan(vals[:, COL["e"]])
@@ -1342,7 +1378,7 @@ class Interpreter:
             if filled[row] in CANNED:  # a canned cycle starts mid-run? (cannot: cycles are slow rows)
                 pass
             self._error_row_line = int(lines[row])
-            col = _first_col(program, int(lines[row]), "xyzabc")
+            col = _first_col(program, int(lines[row]), AXES)
             raise GcodeError("cannot use axis values without a G-code that uses them (no motion mode is active)", col)
         arc = moves & np.isin(filled, (20, 30))
         problems = []
@@ -1407,14 +1443,15 @@ class Interpreter:
             return
         all_move = m == n
         origin = self.origin
-        ends = np.empty((m, 6))
-        for j in range(6):
-            col = vals[:, j] if all_move else vals[mv, j]
-            have = ~np.isnan(col)
-            if not have.any():
+        ends = np.empty((m, N_AXES))
+        for j in range(N_AXES):
+            k = COL.get(AXES[j])
+            col = None if k is None else (vals[:, k] if all_move else vals[mv, k])
+            have = None if col is None else ~np.isnan(col)
+            if col is None or not have.any():
                 ends[:, j] = self.pos[j]
                 continue
-            if j < 3 and s != 1.0:
+            if LINEAR[j] and s != 1.0:
                 col = col * s
             if self.absolute:
                 col = col + origin[j]
@@ -1503,7 +1540,7 @@ class Interpreter:
     # ---------------------------------------------------------------- result
 
     def _toolpath(self) -> GcodeToolpath:
-        arr = self.buf.arrays(self.tool_vector)
+        arr = self.buf.arrays(self.tool_vector, bool(self.linear_axes))
         return GcodeToolpath(
             path=self.path,
             line=arr["line"],
@@ -1515,11 +1552,13 @@ class Interpreter:
             feed=arr["feed"],
             tool_length=arr["tlo"],
             tool_axis=arr.get("vector"),
-            start=self.start.copy(),
+            start=self.start[:6].copy(),
             events=tuple(self.events),
-            origins=tuple(self.origins),
+            origins=tuple((index, origin[:6].copy(), inch) for index, origin, inch in self.origins),
             dialect=self.dialect,
             warnings=tuple(self.warnings),
+            uvw=arr.get("uvw"),
+            uvw_start=self.start[6:].copy() if self.linear_axes else None,
         )
 
 

@@ -159,15 +159,17 @@ class BadLine:
 Item = Block | Rows | BadLine
 
 # Letters of the WordTable value columns, in order.
-TABLE_LETTERS = ("x", "y", "z", "a", "b", "c", "i", "j", "k", "r", "e", "f")
+TABLE_LETTERS = ("x", "y", "z", "a", "b", "c", "i", "j", "k", "r", "e", "f", "u", "v", "w")
 COL = {letter: k for k, letter in enumerate(TABLE_LETTERS)}
+# The order in which a plain line writes them (the fast path takes no other).
+LINE_ORDER = ("x", "y", "z", "a", "b", "c", "u", "v", "w", "i", "j", "k", "r", "e", "f")
 
 
 @dataclass(frozen=True, eq=False)
 class WordTable:
     """Plain numeric blocks, columnar: ``line`` (N,) int64 1-based; ``g`` (N,) int8 the
     motion G-code 0..3 or -1; ``n`` (N,) float64 the line number N or NaN; ``values``
-    (N, 12) float64 the TABLE_LETTERS words as written, NaN where absent."""
+    (N, 15) float64 the TABLE_LETTERS words as written, NaN where absent."""
 
     line: np.ndarray
     g: np.ndarray

@@ -50,6 +50,8 @@ class GcodeToolpath:
     - ``tool_axis`` (N, 3) or None: tool-axis vectors written by the program (machines with
       ``tool_vector``), NaN where none.
     - ``start`` (6,): where the machine is before the first motion.
+    - ``uvw`` (N, 3) mm or None: the U V W axes (machine coordinates), when the machine
+      definition maps one of them to an external axis; ``uvw_start`` (3,) before the first motion.
     - ``events``: non-motion blocks in order; ``origins``: (index, origin (6,) mm, inch)
       from motion ``index`` on (the work + G92 offset and units in force, for comparing
       with program coordinates).
@@ -70,6 +72,8 @@ class GcodeToolpath:
     origins: tuple[tuple[int, np.ndarray, bool], ...] = ()
     dialect: str = "linuxcnc"
     warnings: tuple[tuple[int, str], ...] = field(default_factory=tuple)
+    uvw: np.ndarray | None = None
+    uvw_start: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.line.shape[0])
@@ -80,6 +84,14 @@ class GcodeToolpath:
         if len(self) == 0:
             return np.zeros((0, 6))
         return np.vstack([self.start[None, :], self.end[:-1]])
+
+    @property
+    def starts_uvw(self) -> np.ndarray | None:
+        """(N, 3) U V W at the start of each motion, or None."""
+        if self.uvw is None:
+            return None
+        start = self.uvw_start if self.uvw_start is not None else np.zeros(3)
+        return np.vstack([start[None, :], self.uvw[:-1]]) if len(self) else np.zeros((0, 3))
 
     def program_xyz(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 6) end points in program coordinates and units (as rs274 prints them), and

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from postproc.errors import InputError
-from postproc.gcode import fastpath, interpret, parse_file, parse_text
+from postproc.gcode import Options, fastpath, interpret, parse_file, parse_text
 from postproc.gcode.ir import BadLine, Block, Rows, block_words
 from postproc.gcode.parser import parse_line
 from tests.conftest import CORPUS
@@ -35,9 +35,9 @@ def same_toolpath(a, b) -> bool:
     return all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True) for k in FIELDS) and a.events == b.events
 
 
-def interpret_or_error(program):
+def interpret_or_error(program, options: Options = Options()):
     try:
-        return interpret(program)
+        return interpret(program, options)
     except InputError as exc:
         return exc.render()
 
@@ -101,6 +101,38 @@ ERRORS = [
 ]
 
 
+UVW_PROGRAMS = [  # U V W words: axes of a machine that maps them to external axes
+    "G21 G90 G0 X0 Y0 U0\nG1 X10 U100 F300\nX20 U200\nU250\nG91 U-10\nX1 V2 W3\nG90\nG2 X30 Y0 I4.5 J0 U300\nM2\n",
+    "G20 G91 G0 X1 U1\nG1 U1 F10\nG21 U10\nG90 G1 X0 U0\nG92 U5\nG1 U6\nG92.1\nG1 U1\nM2\n",
+    "G21 G10 L2 P1 X100 U50\nG0 X0 U0\nG1 U1 F100\nG55 U2\nG53 G0 U7\nM2\n",
+]
+
+
+@pytest.mark.parametrize("text", UVW_PROGRAMS)
+def test_uvw_programs_interpret_the_same_without_fast_path(text: str) -> None:
+    options = Options(linear_axes="uvw")
+    fast = interpret_or_error(parse_text(text, "p.ngc"), options)
+    slow = interpret_or_error(parse_text(text, "p.ngc", use_fast_path=False), options)
+    assert not isinstance(fast, str), fast
+    assert same_toolpath(fast, slow) and np.array_equal(fast.uvw, slow.uvw)
+    assert any(isinstance(it, Rows) for it in parse_text(text, "p.ngc").items)  # the U lines are fast rows
+
+
+UVW_ERRORS = [
+    "G21 G1 X1 U1 F100\n",  # U not mapped
+    "G21 G1 X1 F100\nX2\nG1 X3 W1\n",  # W not mapped, later in a run
+    "G21 G1 X1 F-1\nX2 U1\n",  # an earlier row's error comes first
+    "G21 U1\n",  # U without a motion mode: refused as an axis nobody maps
+]
+
+
+@pytest.mark.parametrize("text", UVW_ERRORS)
+def test_uvw_errors_are_the_same_without_fast_path(text: str) -> None:
+    fast = interpret_or_error(parse_text(text, "e.ngc"))
+    slow = interpret_or_error(parse_text(text, "e.ngc", use_fast_path=False))
+    assert isinstance(fast, str) and fast == slow
+
+
 @pytest.mark.parametrize("text", ERRORS)
 def test_errors_are_the_same_without_fast_path(text: str) -> None:
     fast = interpret_or_error(parse_text(text, "e.ngc"))
@@ -115,7 +147,7 @@ _num = st.one_of(
     st.floats(-9999, 9999, allow_nan=False).map(lambda v: f"{v:.4f}"),
     st.sampled_from(["0", "-0", ".5", "-.5", "5.", "+3", "007", "1.2.3", "-", "1e3", " 1", "1 .5"]),
 )
-_letter = st.sampled_from(list("XYZABCIJKREFxyzijkrfGgMSTPQNn@"))
+_letter = st.sampled_from(list("XYZABCUVWIJKREFxyzuvwijkrfGgMSTPQNn@"))
 _blank = st.sampled_from(["", " ", "  ", "\t"])
 
 

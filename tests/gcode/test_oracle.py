@@ -5,6 +5,7 @@ for one feature each, and random programs. Skipped where rs274 is not installed
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,8 @@ pytestmark = pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not i
 
 GCODE = CORPUS / "gcode"
 FILES = sorted(GCODE.iterdir()) if GCODE.is_dir() else []
-SAMPLES = sorted((ROOT / "samples" / "gcode").glob("*.ngc"))
+# rs274 (standalone) reads X Y Z A B C only: samples that move U V W (external axes) are left out
+SAMPLES = sorted(p for p in (ROOT / "samples" / "gcode").glob("*.ngc") if not re.search(r"(?im)^[^(;]*[uvw]\s*[-+.0-9]", p.read_text()))
 TOLERANCE = 1.01e-4  # rs274 prints 4 decimals: ours rounded to 4 must equal it
 # What LinuxCNC executes and postproc refuses (docs/gcode.md): refusals with these messages
 NOT_EXECUTED = ("cutter radius compensation",)
