@@ -143,7 +143,8 @@ def result_json(result) -> dict:
 _DEF_NAME = re.compile(rb"^\s*(?:GLOBAL\s+)?DEF\s+([A-Za-z_$][A-Za-z0-9_$]*)", re.IGNORECASE | re.MULTILINE)
 
 
-_GCODE_PASS = ("tool", "base", "config", "outdir", "report", "settings", "write", "force", "max_lines", "max_bytes")
+_GCODE_PASS = ("tool", "base", "config", "outdir", "report", "settings", "write", "force", "max_lines", "max_bytes",
+               "external_axes")
 _KRL_ONLY = ("gcode",)
 
 

@@ -125,6 +125,7 @@ def _interp_options(text: str, opts: dict, machine) -> Options:
         block_delete=bool(opts["block_delete"]),
         subroutine_dirs=tuple(opts["subroutine_dirs"] or ()),
         tool_vector=machine.tool_vector,
+        linear_axes=machine.linear_words,
     )
 
 
@@ -140,8 +141,11 @@ def _frame(value, what: str) -> Frame:
     return parse_frame_arg(",".join(repr(float(v)) for v in value), what)
 
 
-def generate_krl(path, robot, *, tool, base, machine=None, **kwargs) -> tuple[Generated, GcodeToolpath, str]:
-    """The KRL text of a G-code file, its interpreted toolpath and the KRL module name."""
+def generate_krl(path, robot, *, tool, base, machine=None, external_axes=(), **kwargs) -> tuple[Generated, GcodeToolpath, str]:
+    """The KRL text of a G-code file, its interpreted toolpath and the KRL module name.
+
+    ``external_axes``: the cell's (``[[external_axes]]``); the machine's ``[[external]]``
+    words must drive exactly these."""
     from postproc.kinematics import Robot, load_robot
 
     opts = gcode_options(**kwargs)
@@ -162,7 +166,8 @@ def generate_krl(path, robot, *, tool, base, machine=None, **kwargs) -> tuple[Ge
         home=None, apo_mm=float(opts["apo_mm"]), mcodes=_mcodes(opts["mcodes"]), decimals=int(opts["decimals"]),
         source_name=Path(path).name, source_lines=program.n_lines,
     )
-    gen = generate(tp, tool_f.as_array(), base_f.as_array(), home_deg, kopts, machine_def, bool(opts["tool_lengths"]))
+    gen = generate(tp, tool_f.as_array(), base_f.as_array(), home_deg, kopts, machine_def, bool(opts["tool_lengths"]),
+                   external_axes)
     if tp.warnings:
         lines = gen.src.split("\n")
         notes = [f";* warning: {Path(path).name}:{ln}: {msg}" for ln, msg in tp.warnings[:20]]
@@ -189,10 +194,13 @@ def convert_gcode(
     machine=None,
     max_lines: int | None = None,
     max_bytes: int | None = None,
+    external_axes=(),
     **gcode_options,
 ):
     """Convert a G-code file to KRL: ``postproc.pipeline.ConvertResult`` (see module docstring).
 
+    ``external_axes``: the cell's linear track and turntables (postproc.external); the
+    machine definition maps G-code words to them (``[[external]]``, docs/gcode.md).
     Raises InputError (exit 2) for what cannot be read or interpreted, with file:line:col."""
     from postproc.kinematics import Robot, load_robot
     from postproc.krl import parse_text
@@ -200,14 +208,15 @@ def convert_gcode(
 
     settings = settings or Settings()
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
-    gen, _tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, **gcode_options)
+    gen, _tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, external_axes=external_axes,
+                                  **gcode_options)
     programs = [parse_text(gen.src, f"{name}.src")]
     if gen.dat is not None:
         programs.append(parse_text(gen.dat, f"{name}.dat"))
     result = convert_programs(
         programs, robot_model, tool=None, base=None, config=config, outdir=outdir, report=None,
         settings=settings, write=write, force=force, source_path=str(path), input_paths=(str(path),),
-        max_lines=max_lines, max_bytes=max_bytes,
+        max_lines=max_lines, max_bytes=max_bytes, external_axes=external_axes,
     )
     problems = []
     for p in result.problems:

@@ -19,6 +19,13 @@ Targets are the tool tip in the BASE frame (the workpiece, or the machine zero o
 program's coordinates); the orientation is ``orientation`` (A, B, C; default A 0, B 90,
 C 0: the tool's X axis, its working direction, points down -Z of BASE) turned by the
 rotary axes through the machine definition.
+
+External axes: when the machine definition maps G-code words to E1..E6 (``[[external]]``),
+every Cartesian target carries them (``{X .., .., C .., E1 ..}``, E6POS declarations in
+the .dat), interpolated linearly along arcs. A turntable driven by a word of a machine
+with ``tcp = false`` (X Y Z are machine coordinates: the tool stays there while the table
+turns the workpiece) gets targets on the workpiece: the tip turned back by the table's
+angle (the controller's coupled BASE turns them forward again).
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ import numpy as np
 from postproc import __version__
 from postproc.errors import InputError
 from postproc.gcode import arcs
-from postproc.gcode.machine import THREE_AXIS, Machine, tool_in_workpiece
+from postproc.gcode.machine import THREE_AXIS, Machine, external_values, tool_in_workpiece
 from postproc.gcode.toolpath import GcodeToolpath
 from postproc.kinematics.frames import pose_from_xyzabc, xyzabc_from_pose
 
@@ -113,10 +120,14 @@ class _Moves:
     source: np.ndarray  # (M,) index of the G-code motion
     speed: np.ndarray  # (M,) m/s, NaN for PTP
     vector: np.ndarray | None  # (M, 3) tool-axis vectors
+    ext: np.ndarray | None = None  # (M, 6) E1..E6 at the end (NaN: not mapped), None without external axes
+    ext_aux: np.ndarray | None = None  # (M, 6) at the auxiliary point
 
 
-def _expand(tp: GcodeToolpath, opts: KrlOptions, rapid_ptp: bool) -> _Moves:
-    """G-code motions -> KRL motions: arcs split into CIRC pieces or linearised (vectorized)."""
+def _expand(tp: GcodeToolpath, opts: KrlOptions, rapid_ptp: bool, ext_end: np.ndarray | None = None,
+            ext_start: np.ndarray | None = None) -> _Moves:
+    """G-code motions -> KRL motions: arcs split into CIRC pieces or linearised (vectorized).
+    ``ext_end``, ``ext_start`` (N, 6): E values at the end and start of each G-code motion."""
     n = len(tp)
     starts = tp.starts
     is_arc = tp.turns != 0
@@ -159,6 +170,10 @@ def _expand(tp: GcodeToolpath, opts: KrlOptions, rapid_ptp: bool) -> _Moves:
     arc_rows = is_arc[src]
     end = tp.end[src].copy()
     aux = np.full((total, 6), np.nan)
+    ext = ext_aux = None
+    if ext_end is not None:
+        ext = ext_end[src].copy()
+        ext_aux = np.full((total, 6), np.nan)
     if arc_rows.any():
         r = np.flatnonzero(arc_rows)
         g = src[r]
@@ -171,6 +186,10 @@ def _expand(tp: GcodeToolpath, opts: KrlOptions, rapid_ptp: bool) -> _Moves:
             mid = arcs.arc_points(tp.plane[g], s6[:, :3], e6[:, :3], tp.centre[g], angle[g], frac_mid[r])
             aux[r, :3] = mid
             aux[r, 3:] = s6[:, 3:] + frac_mid[r, None] * (e6[:, 3:] - s6[:, 3:])
+        if ext is not None:  # E linear along the arc, as the controller moves it with CIRC
+            e0, e1 = ext_start[g], ext_end[g]
+            ext[r] = e0 + frac_end[r, None] * (e1 - e0)
+            ext_aux[r] = e0 + frac_mid[r, None] * (e1 - e0)
     motion = tp.motion[src]
     kind = np.where(arc_rows & (opts.arcs != "lin"), 2, 1).astype(np.int8)
     if rapid_ptp:
@@ -178,7 +197,7 @@ def _expand(tp: GcodeToolpath, opts: KrlOptions, rapid_ptp: bool) -> _Moves:
     speed = np.where(motion == 0, opts.rapid_speed, tp.feed[src] / 60000.0)
     speed[kind == 0] = np.nan
     vector = tp.tool_axis[src] if tp.tool_axis is not None else None
-    return _Moves(kind, end, aux, src, speed, vector)
+    return _Moves(kind, end, aux, src, speed, vector, ext, ext_aux)
 
 
 def _helix_pieces(radius, rise, angle, base, tol) -> np.ndarray:
@@ -217,28 +236,42 @@ def _helix_deviation(radius, rise, phi) -> np.ndarray:
     return np.where(np.isfinite(dev), dev, np.inf)
 
 
-def _targets(moves: _Moves, machine: Machine, orientation) -> tuple[np.ndarray, np.ndarray]:
-    """KRL targets (M, 6) and CIRC auxiliary points (M, 6) in BASE (tool tip, KUKA A, B, C)."""
+def _targets(moves: _Moves, machine: Machine, orientation, base_xyzabc=None, turntables=()) -> tuple[np.ndarray, np.ndarray]:
+    """KRL targets (M, 6) and CIRC auxiliary points (M, 6) in BASE (tool tip, KUKA A, B, C).
+
+    ``turntables``: the cell's turntables whose E a word drives while X Y Z are machine
+    coordinates (``tcp = false``): the targets are turned back by the tables' motion."""
     R0 = pose_from_xyzabc(np.array([0, 0, 0, *orientation], dtype=float))[:3, :3]
 
-    def frames(points: np.ndarray, vector) -> np.ndarray:
-        if machine is THREE_AXIS or (not machine.words and not machine.tool_vector):
+    def frames(points: np.ndarray, vector, ext) -> np.ndarray:
+        if not turntables and (machine is THREE_AXIS or (not machine.words and not machine.tool_vector)):
             out = np.empty((points.shape[0], 6))
             out[:, :3] = points[:, :3]
             out[:, 3:] = xyzabc_from_pose(np.vstack([np.hstack([R0, np.zeros((3, 1))]), [0, 0, 0, 1]]))[3:]
             return out
-        pos, _, Rw = tool_in_workpiece(machine, points, vector)
+        if machine.words or machine.tool_vector:
+            pos, _, Rw = tool_in_workpiece(machine, points, vector)
+        else:
+            pos, Rw = points[:, :3], np.broadcast_to(np.eye(3), (points.shape[0], 3, 3))
         T = np.zeros((points.shape[0], 4, 4))
         T[:, :3, :3] = Rw @ R0
         T[:, :3, 3] = pos
         T[:, 3, 3] = 1.0
+        if turntables:
+            from postproc import external
+            from postproc.kinematics.frames import invert_transforms
+
+            B = pose_from_xyzabc(np.asarray(base_xyzabc, dtype=float))
+            moved = external.tables(tuple(turntables), np.nan_to_num(ext))  # WORLD, at E
+            T = np.linalg.inv(B)[None] @ invert_transforms(moved) @ B[None] @ T
         return xyzabc_from_pose(T)
 
-    target = frames(moves.end, moves.vector)
+    target = frames(moves.end, moves.vector, moves.ext)
     aux = np.full_like(target, np.nan)
     circ = moves.kind == 2
     if circ.any():
-        aux[circ] = frames(moves.aux[circ], moves.vector[circ] if moves.vector is not None else None)
+        aux[circ] = frames(moves.aux[circ], moves.vector[circ] if moves.vector is not None else None,
+                           moves.ext_aux[circ] if moves.ext_aux is not None else None)
     return target, aux
 
 
@@ -258,8 +291,11 @@ def _format_mline(template: str, values: dict) -> str:
 
 
 def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOptions,
-             machine: Machine = THREE_AXIS, tool_lengths: bool = True) -> Generated:
-    """The KRL program of an interpreted G-code toolpath."""
+             machine: Machine = THREE_AXIS, tool_lengths: bool = True, external_axes=()) -> Generated:
+    """The KRL program of an interpreted G-code toolpath.
+
+    ``external_axes``: the cell's (postproc.external.ExternalAxis); every axis the machine
+    maps a word to must be one of them, and every one of them must be mapped."""
     if opts.rapid not in ("lin", "ptp"):
         raise InputError(f"rapid must be 'lin' or 'ptp', got {opts.rapid!r}")
     if opts.arcs not in ("circ", "lin"):
@@ -271,15 +307,17 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
     if not (0 < opts.rapid_speed <= 10):
         raise InputError(f"the rapid speed must be between 0 and 10 m/s, got {opts.rapid_speed}")
     _check_rotary(tp, machine)
+    ext_end, ext_start, turntables = _check_external(tp, machine, tuple(external_axes or ()), opts.arcs)
     mcodes = dict(DEFAULT_MCODES)
     for key, lines in (opts.mcodes or {}).items():
         k = key.upper()
         mcodes[k] = (lines,) if isinstance(lines, str) else tuple(lines)
-    moves = _expand(tp, opts, opts.rapid == "ptp")
-    target, aux = _targets(moves, machine, opts.orientation)
+    moves = _expand(tp, opts, opts.rapid == "ptp", ext_end, ext_start)
+    target, aux = _targets(moves, machine, opts.orientation, base_xyzabc, turntables)
     d = opts.decimals
-    tgt_txt = _format_frames(target, d)
-    aux_txt = _format_frames(aux, d) if (moves.kind == 2).any() else None
+    e_cols = tuple(sorted(x.e for x in machine.external)) if ext_end is not None else ()
+    tgt_txt = _format_frames(target, d, moves.ext, e_cols)
+    aux_txt = _format_frames(aux, d, moves.ext_aux, e_cols) if (moves.kind == 2).any() else None
     name = opts.name
     src: list[str] = []
     lmap: list[int] = []
@@ -330,7 +368,10 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
             return txt[text_index]
         point_no += 1
         pname = f"XP{point_no}"
-        dat_decls.append(f"DECL E6POS {pname}={txt[text_index][:-1]},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}")
+        if e_cols:  # the written E values, the others 0
+            dat_decls.append(f"DECL E6POS {pname}={_dat_e(txt[text_index], e_cols)}")
+        else:
+            dat_decls.append(f"DECL E6POS {pname}={txt[text_index][:-1]},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}")
         return pname
 
     def handle_event(ev) -> None:
@@ -439,7 +480,7 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
 
 
 def _check_rotary(tp: GcodeToolpath, machine: Machine) -> None:
-    words = set(machine.words)
+    words = set(machine.words) | {x.word for x in machine.external}
     moved = [w for k, w in enumerate("abc") if w not in words and len(tp) and np.any(tp.end[:, 3 + k] != 0.0)]
     if moved and not machine.tool_vector:
         from postproc.gcode.source import error_at
@@ -458,6 +499,75 @@ def _check_rotary(tp: GcodeToolpath, machine: Machine) -> None:
         raise error_at(tp.path, line, col, text,
                        f"the program turns the rotary axis {moved[0].upper()}: give a machine definition "
                        "(--machine FILE.toml, docs/gcode.md) that says what it turns")
+
+
+def _check_external(tp: GcodeToolpath, machine: Machine, cell_axes: tuple, arc_mode: str):
+    """E values (N, 6) at the ends and starts of the G-code motions (None without mapped
+    words), and the cell's turntables whose targets are turned back (``tcp = false``).
+
+    Every axis the machine maps must be in the cell and every axis of the cell mapped;
+    values outside an axis' limits are an error at the G-code line."""
+    by_e = {ax.e: ax for ax in cell_axes}
+    for x in machine.external:
+        if x.e not in by_e:
+            have = ", ".join(f"E{ax.e} ({ax.kind})" for ax in cell_axes) or "none"
+            raise InputError(f"{machine.source}: {x.key}.e: E{x.e} (driven by {x.word.upper()}) is not an external axis "
+                             f"of the cell (its [[external_axes]]: {have}; postproc.toml or --cell)")
+    mapped = {x.e: x for x in machine.external}
+    for ax in cell_axes:
+        if ax.e not in mapped:
+            raise InputError(f"{machine.source}: the cell has the external axis E{ax.e} ({ax.kind} {ax.name}) but the machine "
+                             f"definition maps no G-code word to it: add [[external]] word = \"U\", e = {ax.e} (docs/gcode.md)")
+    ext_end = external_values(machine, tp.end, tp.uvw)
+    if ext_end is None:
+        return None, None, ()
+    ext_start = external_values(machine, tp.starts, tp.starts_uvw)
+    for x in machine.external:
+        ax = by_e[x.e]
+        v = ext_end[:, x.e - 1]
+        outside = (v < ax.limits[0]) | (v > ax.limits[1])
+        if outside.any():
+            row = int(np.argmax(outside))
+            unit = "mm" if ax.kind == "track" else "deg"
+            _raise_at(tp, row, x.word, f"E{x.e} = {v[row]:g} {unit} ({x.word.upper()} through {x.key}) is outside the "
+                                       f"{ax.kind}'s limits [{ax.limits[0]:g}, {ax.limits[1]:g}]")
+    turntables = ()
+    if not machine.tcp:
+        turntables = tuple(by_e[x.e] for x in machine.external if by_e[x.e].kind == "turntable")
+        if turntables and arc_mode == "circ":
+            es = [ax.e - 1 for ax in turntables]
+            turning = (tp.turns != 0) & (np.abs(ext_end[:, es] - ext_start[:, es]) > 1e-9).any(axis=1)
+            if turning.any():
+                row = int(np.argmax(turning))
+                _raise_at(tp, row, "g", "an arc (G2/G3) that turns a turntable while X Y Z are machine coordinates "
+                                        "(tcp = false) is not a circle on the workpiece: use --arcs lin")
+    return ext_end, ext_start, turntables
+
+
+def _raise_at(tp: GcodeToolpath, row: int, letter: str, message: str):
+    from postproc.gcode.source import error_at
+    from postproc.krl.source import line_text
+
+    line = int(tp.line[row])
+    text = ""
+    try:
+        with open(tp.path, encoding="utf-8", errors="replace") as fh:
+            text = line_text(fh.read(), line)
+    except OSError:
+        pass
+    col = text.lower().find(letter) + 1 or 1
+    raise error_at(tp.path, line, col, text, message)
+
+
+def _dat_e(text: str, e_cols: tuple[int, ...]) -> str:
+    """An inline aggregate with E values as a .dat E6POS value: all six E, the unmapped 0."""
+    head, _, tail = text[:-1].partition(", E")
+    given = {}
+    for part in ("E" + tail).split(", ") if tail else ():
+        key, value = part.split(" ")
+        given[key] = value
+    es = ",".join(f"E{k} {given.get(f'E{k}', '0.0')}" for k in range(1, 7))
+    return f"{head},{es}}}"
 
 
 def _tool_with_length(tool_xyzabc, tlo: np.ndarray) -> np.ndarray:
@@ -486,8 +596,9 @@ def _frame_text(v) -> str:
     return "{" + ", ".join(f"{k} {_num(x, 4)}" for k, x in zip("XYZABC", v)) + "}"
 
 
-def _format_frames(values: np.ndarray, decimals: int) -> list[str]:
-    """``{X .., Y .., Z .., A .., B .., C ..}`` per row (vectorized number formatting)."""
+def _format_frames(values: np.ndarray, decimals: int, ext: np.ndarray | None = None, e_cols: tuple[int, ...] = ()) -> list[str]:
+    """``{X .., Y .., Z .., A .., B .., C ..}`` per row (vectorized number formatting), with
+    ``, E1 ..`` for the E columns ``e_cols`` of ``ext`` (at least 4 decimals)."""
     if values.shape[0] == 0:
         return []
     v = np.round(values, decimals)
@@ -495,7 +606,16 @@ def _format_frames(values: np.ndarray, decimals: int) -> list[str]:
     fmt = f"{{:.{decimals}f}}"
     flat = [fmt.format(x) for x in v.ravel().tolist()]
     it = iter(flat)
-    return [f"{{X {x}, Y {y}, Z {z}, A {a}, B {b}, C {c}}}" for x, y, z, a, b, c in zip(it, it, it, it, it, it)]
+    out = [f"{{X {x}, Y {y}, Z {z}, A {a}, B {b}, C {c}" for x, y, z, a, b, c in zip(it, it, it, it, it, it)]
+    if ext is not None and e_cols:
+        de = max(decimals, 4)
+        ev = np.round(ext[:, [e - 1 for e in e_cols]], de)
+        ev = np.where(ev == 0.0, 0.0, ev)
+        efmt = ", ".join(f"E{e} {{:.{de}f}}" for e in e_cols)
+        k = len(e_cols)
+        flat_e = ev.ravel().tolist()
+        out = [f"{o}, {efmt.format(*flat_e[i * k:(i + 1) * k])}" for i, o in enumerate(out)]
+    return [o + "}" for o in out]
 
 
 __all__ = ["DEFAULT_MCODES", "Generated", "KrlOptions", "generate", "krl_comment", "krl_name"]

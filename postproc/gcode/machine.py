@@ -39,6 +39,16 @@ spin with a C table), ``"machine"`` by the machine's full rotation.
 
 ``tool_vector = true``: the program writes the tool direction as I J K on G0 / G1 (in the
 workpiece frame, from the tip to the spindle) instead of rotary angles.
+
+External axes: a G-code word that is not a rotary axis of the machine may drive an
+external axis of the robot cell (a linear track, a turntable; ``[[external_axes]]`` of
+the cell file, postproc/external.py)::
+
+    [[external]]
+    word = "U"                   # U, V, W (linear: G20/G21 apply) or A, B, C (degrees)
+    e = 1                        # E1..E6 of the KRL targets
+    scale = 1.0                  # E = scale * word + offset (mm for a track, deg for a turntable)
+    offset = 0.0
 """
 
 from __future__ import annotations
@@ -61,6 +71,20 @@ class RotaryAxis:
 
 
 @dataclass(frozen=True)
+class ExternalWord:
+    """A G-code word that drives the external axis E``e``: E = scale * value + offset."""
+
+    word: str  # 'u', 'v', 'w' (mm) or 'a', 'b', 'c' (deg)
+    e: int  # 1..6
+    scale: float = 1.0
+    offset: float = 0.0
+    key: str = ""  # where it is defined: "external[0]"
+
+
+LINEAR_WORDS = "uvw"
+
+
+@dataclass(frozen=True)
 class Machine:
     name: str
     tcp: bool = False
@@ -70,10 +94,17 @@ class Machine:
     orientation: str = "minimal"
     tool_vector: bool = False
     source: str = ""
+    external: tuple[ExternalWord, ...] = ()
 
     @property
     def words(self) -> str:
+        """The rotary words of the machine's table and head chains."""
         return "".join(ax.word for ax in self.table + self.head)
+
+    @property
+    def linear_words(self) -> str:
+        """The U V W words the machine maps to external axes (the interpreter accepts them)."""
+        return "".join(x.word for x in self.external if x.word in LINEAR_WORDS)
 
 
 THREE_AXIS = Machine("3-axis (no rotary axes)", source="built in")
@@ -102,7 +133,7 @@ def _vec(source: str, where: str, value, unit: bool) -> tuple[float, float, floa
 
 def machine_from_dict(data: dict, source: str = "machine definition") -> Machine:
     """A Machine from the parsed TOML; raises InputError naming the key that is wrong."""
-    known = {"name", "tcp", "tool_axis", "table", "head", "orientation", "tool_vector"}
+    known = {"name", "tcp", "tool_axis", "table", "head", "orientation", "tool_vector", "external"}
     for key in data:
         if key not in known:
             raise _fail(source, f"unknown key {key!r} (known: {', '.join(sorted(known))})")
@@ -142,7 +173,56 @@ def machine_from_dict(data: dict, source: str = "machine definition") -> Machine
         chains.append(tuple(axes))
     if tool_vector and (chains[0] or chains[1]):
         raise _fail(source, "tool_vector = true gives the tool direction directly: list no rotary axes")
-    return Machine(name, tcp, tool_axis, chains[0], chains[1], orientation, tool_vector, source)
+    external = _external(source, data.get("external", []), seen)
+    return Machine(name, tcp, tool_axis, chains[0], chains[1], orientation, tool_vector, source, external)
+
+
+def _number(source: str, where: str, value) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or abs(value) >= 1e7:
+        raise _fail(source, f"{where} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _external(source: str, entries, rotary: set[str]) -> tuple[ExternalWord, ...]:
+    """The ``[[external]]`` tables: G-code words that drive external axes E1..E6."""
+    if not isinstance(entries, list):
+        raise _fail(source, "external must be an array of tables ([[external]])")
+    out: list[ExternalWord] = []
+    words: dict[str, str] = {}
+    es: dict[int, str] = {}
+    for k, entry in enumerate(entries):
+        where = f"external[{k}]"
+        if not isinstance(entry, dict):
+            raise _fail(source, f"{where} must be a table")
+        for key in entry:
+            if key not in ("word", "e", "scale", "offset"):
+                raise _fail(source, f"{where}: unknown key {key!r} (known: word, e, scale, offset)")
+        if "word" not in entry:
+            raise _fail(source, f"{where}.word is missing (U, V, W, or an A, B, C the machine does not turn)")
+        word = entry["word"]
+        if not isinstance(word, str) or word.lower() not in ("u", "v", "w", "a", "b", "c"):
+            raise _fail(source, f"{where}.word must be U, V, W, A, B or C, got {word!r}")
+        word = word.lower()
+        if word in rotary:
+            raise _fail(source, f"{where}.word: {word.upper()} is a rotary axis of this machine ([[table]] / [[head]]); "
+                                "it cannot also drive an external axis")
+        if word in words:
+            raise _fail(source, f"{where}.word: {word.upper()} is given twice (also in {words[word]})")
+        words[word] = where
+        if "e" not in entry:
+            raise _fail(source, f"{where}.e is missing (1..6: the external axis E1..E6 of the cell)")
+        e = entry["e"]
+        if not isinstance(e, int) or isinstance(e, bool) or not 1 <= e <= 6:
+            raise _fail(source, f"{where}.e must be an integer 1..6 (E1..E6), got {e!r}")
+        if e in es:
+            raise _fail(source, f"{where}.e: E{e} is driven by two words (also in {es[e]})")
+        es[e] = where
+        scale = _number(source, f"{where}.scale", entry.get("scale", 1.0))
+        if scale == 0.0:
+            raise _fail(source, f"{where}.scale must not be 0")
+        offset = _number(source, f"{where}.offset", entry.get("offset", 0.0))
+        out.append(ExternalWord(word, e, scale, offset, where))
+    return tuple(out)
 
 
 def load_machine(spec) -> Machine:
@@ -226,6 +306,21 @@ def tool_in_workpiece(machine: Machine, ends: np.ndarray, tool_axis: np.ndarray 
     return pos, d, Rw
 
 
+def external_values(machine: Machine, ends: np.ndarray, uvw: np.ndarray | None) -> np.ndarray | None:
+    """(N, 6) E1..E6 of the mapped external axes (NaN for the others), None when the machine
+    maps none. ``ends`` (N, 6) X..C (A, B, C in degrees), ``uvw`` (N, 3) mm: E = scale * word + offset."""
+    if not machine.external:
+        return None
+    out = np.full((ends.shape[0], 6), np.nan)
+    for x in machine.external:
+        if x.word in LINEAR_WORDS:
+            values = uvw[:, LINEAR_WORDS.index(x.word)] if uvw is not None else np.zeros(ends.shape[0])
+        else:
+            values = ends[:, 3 + "abc".index(x.word)]
+        out[:, x.e - 1] = x.scale * values + x.offset
+    return out
+
+
 def _align(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(N, 3, 3) the smallest rotations taking unit vectors u to v."""
     axis = np.cross(u, v)
@@ -244,4 +339,4 @@ def _align(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return eye + s[:, None, None] * K + (1 - c)[:, None, None] * (K @ K)
 
 
-__all__ = ["THREE_AXIS", "Machine", "RotaryAxis", "load_machine", "machine_from_dict", "tool_in_workpiece"]
+__all__ = ["LINEAR_WORDS", "THREE_AXIS", "ExternalWord", "Machine", "RotaryAxis", "external_values", "load_machine", "machine_from_dict", "tool_in_workpiece"]

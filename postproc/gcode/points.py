@@ -7,7 +7,9 @@ they are not taken for KUKA's A, B, C), feed in mm/min (empty for G0). Arcs also
 centre (cx, cy, cz; the coordinate along the arc's axis is the start's) and ``dir``, the
 signed number of turns as LinuxCNC's ARC_FEED has it (+1 counter-clockwise, -1 clockwise
 about the plane's normal, ±n for P n). ``motion`` is G0, G1, G2 or G3, with the plane
-after it for arcs outside XY ("G2 G18"). Numbers have 6 decimals.
+after it for arcs outside XY ("G2 G18"). Numbers have 6 decimals. When the machine
+definition maps G-code words to external axes, columns ``e1`` .. ``e6`` of the mapped axes
+follow (E = scale * word + offset: mm for a track, degrees for a turntable).
 """
 
 from __future__ import annotations
@@ -27,8 +29,11 @@ def _fmt(values: np.ndarray) -> list[str]:
     return ["" if not np.isfinite(x) else f"{x:.6f}" for x in v.tolist()]
 
 
-def points_csv(tp: GcodeToolpath) -> str:
-    """The CSV text of a toolpath."""
+def points_csv(tp: GcodeToolpath, machine=None) -> str:
+    """The CSV text of a toolpath (``machine``: its external axes give columns e1..e6)."""
+    from postproc.gcode.machine import external_values, load_machine
+
+    machine = load_machine(machine)
     n = len(tp)
     names = np.array(["G0", "G1", "G2", "G3"])[tp.motion.astype(np.int64)] if n else np.array([], dtype=str)
     arc = tp.turns != 0
@@ -38,10 +43,18 @@ def points_csv(tp: GcodeToolpath) -> str:
     feed = _fmt(tp.feed)
     centre = [_fmt(tp.centre[:, k]) for k in range(3)]
     direction = [str(int(t)) if t else "" for t in tp.turns.tolist()]
-    lines = [",".join(COLUMNS)]
+    header = list(COLUMNS)
+    ext = external_values(machine, tp.end, tp.uvw)
+    if ext is not None:
+        mapped = sorted(x.e for x in machine.external)
+        header += [f"e{e}" for e in mapped]
+        direction_and_e = [direction] + [_fmt(ext[:, e - 1]) for e in mapped]
+    else:
+        direction_and_e = [direction]
+    lines = [",".join(header)]
     lines.extend(
         ",".join(row)
-        for row in zip(map(str, tp.line.tolist()), motion, *cols, feed, *centre, direction)
+        for row in zip(map(str, tp.line.tolist()), motion, *cols, feed, *centre, *direction_and_e)
     )
     return "\n".join(lines) + "\n"
 
@@ -53,8 +66,11 @@ def write_points_csv(path_in, path_out, machine=None, **gcode_options) -> GcodeT
     from postproc.gcode.convert import interpret_file
     from postproc.pipeline import write_atomically
 
+    from postproc.gcode.machine import load_machine
+
+    machine = load_machine(machine)
     tp = interpret_file(path_in, machine=machine, **gcode_options)
-    write_atomically({Path(path_out): points_csv(tp).encode("ascii")})
+    write_atomically({Path(path_out): points_csv(tp, machine).encode("ascii")})
     return tp
 
 
