@@ -31,6 +31,7 @@ from postproc.toolpath import (
 )
 
 TWO_PI = 2.0 * math.pi
+CHUNK_POINTS = 32768  # points per chunk of the (points, branches, axes) work arrays
 T_ZERO_DEG = 0.5  # |axis| below this counts as 0 when matching the program's T
 T_NEAR_DEG = 5.0  # ... and below this when the turn T asks for is outside the limits
 
@@ -81,17 +82,18 @@ def chains_of(toolpath: Toolpath) -> np.ndarray:
     return np.cumsum(starts) - 1
 
 
-def all_solutions(robot, toolpath: Toolpath) -> np.ndarray:
-    """IK solutions (N, 8, 6) rad; joint targets fill the branches their S allows, NaN elsewhere."""
-    n = len(toolpath)
+def all_solutions(robot, toolpath: Toolpath, start: int = 0, stop: int | None = None, is_joint: np.ndarray | None = None) -> np.ndarray:
+    """IK solutions (M, 8, 6) rad of points ``start:stop``; joint targets fill the branches
+    their S allows, NaN elsewhere."""
+    stop = len(toolpath) if stop is None else stop
     k = robot.n_branches
-    sol = np.full((n, k, robot.n_axes), np.nan)
-    joint = toolpath.is_joint
+    sol = np.full((stop - start, k, robot.n_axes), np.nan)
+    joint = (toolpath.is_joint if is_joint is None else is_joint)[start:stop]
     cart = ~joint
     if cart.any():
-        sol[cart] = robot.ik(toolpath.flange2robot[cart])
+        sol[cart] = robot.ik(toolpath.flange2robot[start:stop][cart])
     if joint.any():
-        q = toolpath.joint_target[joint][:, : robot.n_axes]
+        q = toolpath.joint_target[start:stop][joint][:, : robot.n_axes]
         S, _ = robot.status_turn(q)
         match = robot.branches_matching_status(S)  # (M, k)
         sol[np.flatnonzero(joint)[:, None], np.arange(k)[None, :]] = np.where(match[:, :, None], q[:, None, :], np.nan)
@@ -105,49 +107,6 @@ def _wrapped_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(d), np.inf, d)
 
 
-def unwrap(x: np.ndarray) -> np.ndarray:
-    """``np.unwrap`` along axis 0 (jumps larger than π become the nearest turn), faster."""
-    d = np.diff(x, axis=0)
-    d -= TWO_PI * np.rint(d / TWO_PI)
-    out = np.empty_like(x)
-    out[0] = x[0]
-    np.cumsum(d, axis=0, out=out[1:])
-    out[1:] += x[0]
-    return out
-
-
-def _track_wrist(sol: np.ndarray, chain: np.ndarray, branch_ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Follow the wrist continuously through A5 = 0 inside each chain.
-
-    Branch b and b ^ 4 are the two wrist solutions (θ4 ± π, −θ5, θ6 ± π) of one arm
-    configuration. Passing A5 = 0 on a continuous path moves the robot from one to the
-    other without any jump, so inside a chain a state follows whichever of the pair is
-    nearer to its previous joints. By symmetry the swap at point i is the same for b
-    and b ^ 4, so the parity is a cumulative XOR along the chain, vectorized.
-    ``branch_ids`` (B,): the solver's branch of each column (default 0..7), pairs b, b ^ 4 both present.
-    Returns the tracked solutions (N, B, n) and the column each one is (N, B).
-    """
-    n, nb, _ = sol.shape
-    ids = np.arange(nb) if branch_ids is None else np.asarray(branch_ids)
-    idx = np.broadcast_to(np.arange(nb), (n, nb)).copy()
-    if n < 2 or not np.all(np.isin(ids ^ 4, ids)):  # palletizers: no wrist pair
-        return sol, idx
-    partner = np.searchsorted(ids, ids ^ 4)
-    same = _wrapped_distance(sol[1:], sol[:-1])  # (N-1, B)
-    swap_d = _wrapped_distance(sol[1:, partner], sol[:-1])
-    swap = np.zeros((n, nb), dtype=np.int64)
-    swap[1:] = swap_d < same
-    swap[np.r_[True, chain[1:] != chain[:-1]]] = 0  # a chain starts on its own branch
-    csum = np.cumsum(swap, axis=0)
-    starts = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
-    lens = np.diff(np.r_[starts, n])
-    base = np.repeat(csum[starts], lens, axis=0)
-    parity = (csum - base) % 2
-    idx = np.where(parity == 1, partner[None, :], idx)
-    tracked = np.take_along_axis(sol, idx[:, :, None], axis=1)
-    return tracked, idx
-
-
 def _turn_offsets(robot) -> np.ndarray:
     """(K, n) offsets in multiples of 2π for axes whose range exceeds one turn."""
     span = robot.limits_rad[:, 1] - robot.limits_rad[:, 0]
@@ -155,46 +114,126 @@ def _turn_offsets(robot) -> np.ndarray:
     return np.array(list(itertools.product(*choices)), dtype=np.float64) * TWO_PI
 
 
+def _chunks(n: int, size: int):
+    for a in range(0, n, size):
+        yield a, min(a + size, n)
+
+
 def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = ConfigureSettings()) -> Configuration:
     n = len(toolpath)
     nax = robot.n_axes
-    sol_all = all_solutions(robot, toolpath)  # (N, B, n)
-    # branches no point can use are dropped (both wrist solutions of an arm branch stay
-    # together): half the work where the path lies in front of the robot
-    usable = np.isfinite(sol_all).all(axis=2).any(axis=0)
-    if sol_all.shape[1] == 8:
-        usable |= usable[np.arange(8) ^ 4]
-    branch_ids = np.flatnonzero(usable) if usable.any() else np.arange(sol_all.shape[1])
-    sol = sol_all[:, branch_ids] if branch_ids.size < sol_all.shape[1] else sol_all
-    del sol_all
-    nb = sol.shape[1]
     chain = chains_of(toolpath)
     if n == 0:
         empty = np.zeros((0,), dtype=np.int64)
         return Configuration(np.zeros((0, nax)), empty, empty, empty, empty, empty)
+    # pass 1: every IK solution, in chunks (bounded temporaries); the buffer is reused below
+    k_all = robot.n_branches
+    buf = np.empty((n, k_all, nax))
+    usable = np.zeros(k_all, dtype=bool)
+    is_joint = toolpath.is_joint
+    for a, b in _chunks(n, CHUNK_POINTS):
+        buf[a:b] = all_solutions(robot, toolpath, a, b, is_joint)
+        usable |= np.isfinite(buf[a:b, :, 0]).any(axis=0)
+    # branches no point can use are dropped (both wrist solutions of an arm branch stay
+    # together): half the work where the path lies in front of the robot
+    if k_all == 8:
+        usable |= usable[np.arange(8) ^ 4]
+    branch_ids = np.flatnonzero(usable) if usable.any() else np.arange(k_all)
+    nb = branch_ids.size
     n_chains = int(chain[-1]) + 1
     starts = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
     ends = np.r_[starts[1:], n] - 1
 
-    sol, used_column = _track_wrist(sol, chain, branch_ids)
-    used_branch = branch_ids[used_column]
-    finite = np.isfinite(sol).all(axis=2)  # (N, B)
-    filled = np.where(np.isfinite(sol), sol, 0.0)
-    unwrapped = unwrap(filled)
-    # each chain starts at the solver's value (inside the limits where possible)
-    shift = (unwrapped[starts] - filled[starts])  # (C, B, n)
-    unwrapped -= np.repeat(shift, ends - starts + 1, axis=0)
+    # pass 2, chunk by chunk with the state at the chunk's edge carried over: the wrist
+    # followed through A5 = 0, the joints unwrapped along each chain (each chain starts at
+    # the solver's value), and per chain and branch: reachable everywhere, joint range,
+    # largest step and synchronous travel time. The unwrapped joints replace the solutions
+    # in columns 0..nb-1 of the buffer.
+    pair = k_all == 8  # palletizers have no wrist pair
+    partner = np.searchsorted(branch_ids, branch_ids ^ 4) if pair else None
+    finite = np.empty((n, nb), dtype=bool)
+    used_column = np.empty((n, nb), dtype=np.int8)
+    bad_count = np.zeros((n_chains, nb), dtype=np.int64)
+    qmin = np.full((n_chains, nb, nax), np.inf)
+    qmax = np.full((n_chains, nb, nax), -np.inf)
+    max_step = np.zeros((n_chains, nb))
+    travel = np.zeros((n_chains, nb))
+    start_q = np.empty((n_chains, nb, nax))
+    end_q = np.empty((n_chains, nb, nax))
+    inv_v = 1.0 / robot.vmax_rad
+    columns = np.arange(nb)
+    prev_raw = prev_filled = prev_turns = prev_parity = None
+    for a, b in _chunks(n, CHUNK_POINTS):
+        c = b - a
+        raw = buf[a:b][:, branch_ids]  # a copy: the buffer's rows are rewritten below
+        ch = chain[a:b]
+        is_start = np.empty(c, dtype=bool)
+        is_start[0] = a == 0 or chain[a] != chain[a - 1]
+        is_start[1:] = ch[1:] != ch[:-1]
+        # the index of the chain start at or before each point in this chunk, -1 where the
+        # chain started in an earlier chunk
+        start_at = np.maximum.accumulate(np.where(is_start, np.arange(c), -1))
+        head = start_at < 0
+        if pair:
+            before = np.concatenate([raw[:1] if a == 0 else prev_raw[None], raw[:-1]])  # the previous point
+            swap = np.zeros((c, nb), dtype=np.int64)
+            same = _wrapped_distance(raw, before)
+            swap_d = _wrapped_distance(raw[:, partner], before)
+            swap[:] = swap_d < same
+            swap[is_start] = 0  # a chain starts on its own branch
+            csum = np.cumsum(swap, axis=0)
+            base = np.where(head[:, None], -(prev_parity if prev_parity is not None else 0), csum[np.maximum(start_at, 0)])
+            parity = (csum - base) % 2
+            idx = np.where(parity == 1, partner[None, :], columns[None, :])
+            tracked = np.take_along_axis(raw, idx[:, :, None], axis=1)
+            prev_parity = parity[-1].copy()
+        else:
+            idx = np.broadcast_to(columns, (c, nb))
+            tracked = raw
+        prev_raw = raw[-1].copy()
+        used_column[a:b] = idx
+        isfin = np.isfinite(tracked)
+        fin = isfin.all(axis=2)
+        finite[a:b] = fin
+        filled = np.where(isfin, tracked, 0.0)
+        # unwrapped = filled + 2π·turns, the turns an integer count summed along the chain
+        # (exact, so the result does not depend on where chunks end)
+        d = np.empty_like(filled)
+        if a:
+            d[0] = filled[0] - prev_filled
+        else:
+            d[0] = 0.0
+        np.subtract(filled[1:], filled[:-1], out=d[1:])
+        r = np.rint(d / TWO_PI)
+        d -= TWO_PI * r
+        d[is_start] = 0.0
+        r[is_start] = 0.0
+        turns = np.cumsum(-r, axis=0)
+        # each chain starts at the solver's value (0 turns); the head continues the previous chunk
+        turns -= np.where(head[:, None, None], -(prev_turns if prev_turns is not None else 0.0), turns[np.maximum(start_at, 0)])
+        unwrapped = filled + TWO_PI * turns
+        prev_filled = filled[-1].copy()
+        prev_turns = turns[-1].copy()
 
-    # per chain and branch: reachable everywhere, joint range, largest step
-    bad_count = np.add.reduceat((~finite).astype(np.int64), starts, axis=0)  # (C, B)
-    qmin = np.minimum.reduceat(unwrapped, starts, axis=0)  # (C, B, n)
-    qmax = np.maximum.reduceat(unwrapped, starts, axis=0)
-    step = np.zeros_like(unwrapped)
-    step[1:] = np.abs(np.diff(unwrapped, axis=0))
-    step[starts] = 0.0
-    step[~finite] = 0.0
-    max_step = np.maximum.reduceat(step, starts, axis=0).max(axis=2)  # (C, B)
-    travel = np.add.reduceat((step / robot.vmax_rad).max(axis=2), starts, axis=0)  # (C, B) seconds, synchronous
+        stepj = np.abs(d)
+        stepj[~fin] = 0.0
+        # per segment of the chunk (the head and each chain starting here)
+        seg = np.flatnonzero(is_start | (np.arange(c) == 0))
+        cid = ch[seg]
+        bad_count[cid] += np.add.reduceat((~fin).astype(np.int64), seg, axis=0)
+        qmin[cid] = np.minimum(qmin[cid], np.minimum.reduceat(unwrapped, seg, axis=0))
+        qmax[cid] = np.maximum(qmax[cid], np.maximum.reduceat(unwrapped, seg, axis=0))
+        max_step[cid] = np.maximum(max_step[cid], np.maximum.reduceat(stepj, seg, axis=0).max(axis=2))
+        # in whole nanoseconds: an exact sum, the same in any chunking (ties between the two
+        # wrist solutions, whose travel is equal, are then broken the same way)
+        travel[cid] += np.add.reduceat(np.rint((stepj * inv_v).max(axis=2) * 1e9), seg, axis=0)
+        here = (starts >= a) & (starts < b)
+        start_q[here] = filled[starts[here] - a]
+        here = (ends >= a) & (ends < b)
+        end_q[here] = unwrapped[ends[here] - a]
+        buf[a:b, :nb] = unwrapped
+    sol = buf[:, :nb]  # unwrapped joints per column, 0 where there is no solution
+    travel *= 1e-9  # s
 
     offsets = _turn_offsets(robot)  # (K, n)
     margin = math.radians(settings.margin_deg)
@@ -218,7 +257,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     turn_ok = np.ones((n_chains, nb, offsets.shape[0]), dtype=bool)
     has_t = T_prog >= 0
     if has_t.any():
-        q0 = filled[starts[has_t]][:, :, None, :] + offsets[None, None]  # (Ct, B, K, n)
+        q0 = start_q[has_t][:, :, None, :] + offsets[None, None]  # (Ct, B, K, n)
         axis_numbers = np.asarray(robot.axis_numbers) - 1
         bits = (T_prog[has_t][:, None] >> axis_numbers[None, :]) & 1
         negative = q0 < 0
@@ -237,13 +276,10 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
 
     # dynamic programming over chains; states (branch, offset) flattened
     n_states = nb * offsets.shape[0]
-    start_q = filled[starts][:, :, None, :] + offsets[None, None]  # (C, B, K, n)
-    end_q = unwrapped[ends][:, :, None, :] + offsets[None, None]
-    start_q = start_q.reshape(n_chains, n_states, nax)
-    end_q = end_q.reshape(n_chains, n_states, nax)
+    start_q = (start_q[:, :, None, :] + offsets[None, None]).reshape(n_chains, n_states, nax)  # (C, B·K, n)
+    end_q = (end_q[:, :, None, :] + offsets[None, None]).reshape(n_chains, n_states, nax)
     allowed_f = allowed.reshape(n_chains, n_states)
     intra = np.repeat(travel[:, :, None], offsets.shape[0], axis=2).reshape(n_chains, n_states)
-    inv_v = 1.0 / robot.vmax_rad
     choice = np.full(n_chains, -1, dtype=np.int64)
     problems: list = []
     flags = np.zeros(n, dtype=np.int64)
@@ -304,9 +340,9 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     offset_c = offsets[choice % offsets.shape[0]]  # (C, n)
     lens = ends - starts + 1
     state_branch = np.repeat(branch_c, lens)
-    joints = unwrapped[np.arange(n), state_branch] + np.repeat(offset_c, lens, axis=0)
+    joints = sol[np.arange(n), state_branch] + np.repeat(offset_c, lens, axis=0)
     joints[~finite[np.arange(n), state_branch]] = np.nan
-    branch = used_branch[np.arange(n), state_branch]
+    branch = branch_ids[used_column[np.arange(n), state_branch]]
     S, T = robot.status_turn(np.where(np.isfinite(joints), joints, 0.0))
     # S bits the rules do not define (such as bit 4) stay as the program wrote them. T is
     # always the chosen joints' own: where the program's T differs only for an axis within
