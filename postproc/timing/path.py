@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.linalg import solve_banded
 
 #: mm per radian in the chord-length parameter (joint motion counts where the TCP stands still)
 JOINT_LENGTH_MM = 10.0
@@ -336,20 +337,28 @@ class Decimation:
     rounds: int
 
 
-def _smooth(u, q, idx, qk, fixed, iters: int):
+def _intervals(keep: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """Knot interval (index into the kept points) of every point: the last knot at or before it,
+    the one before for a block's last point (blocks start and end with knots)."""
+    k = np.cumsum(keep) - 1
+    k[last] -= 1
+    return k
+
+
+def _smooth(u, q, idx, qk, fixed, kstarts, k, iters: int):
     """Move the free knot values towards a least-squares fit of all points: each knot by the
     mean residual of the points around it, weighted by its hat function (Jacobi steps)."""
     K = idx.size
-    if K < 3 or iters <= 0:
+    if iters <= 0 or not (~fixed).any():
         return qk
     uk = u[idx]
-    k = np.clip(np.searchsorted(uk, u, side="right") - 1, 0, K - 2)
     wr = (u - uk[k]) / (uk[k + 1] - uk[k])
     wl = 1.0 - wr
     den = np.bincount(k, wl, K) + np.bincount(k + 1, wr, K)
     free = ~fixed & (den > 0)
     for _ in range(iters):
-        e = CubicSpline(uk, qk, bc_type="not-a-knot" if K > 3 else "natural")(u) - q
+        c = fit_many(uk, qk, kstarts)
+        e = eval_pieces(uk, c, k, u) - q
         for j in range(q.shape[1]):
             num = np.bincount(k, wl * e[:, j], K) + np.bincount(k + 1, wr * e[:, j], K)
             qk[free, j] -= num[free] / den[free]
@@ -375,88 +384,250 @@ def decimate(
 
     Once within tolerance, the parameter is replaced by the spline's own arc length (in the
     chord metric) and the check repeated, so that ‖dp/ds‖ is nearly constant between knots
-    (the TCP-speed bound of toppra then varies little between gridpoints)."""
+    (the TCP-speed bound of toppra then varies little between gridpoints).
+
+    One block of :func:`decimate_many` (the batched form, which gives the same knots)."""
     M = u.shape[0]
-    keep = mandatory.copy()
-    keep[0] = keep[-1] = True
     if M <= 2:
+        keep = mandatory.copy()
+        keep[0] = keep[-1] = True
         idx = np.flatnonzero(keep)
         return Decimation(idx, q[idx].copy(), u, 0.0, 0.0, 0)
-    keep[1:] |= np.diff(np.floor(u / initial_mm)) > 0
+    keep, values, u2, ratio, dev, rounds = decimate_many(
+        u, q, J, tol_mm, tol_rad, mandatory, np.array([0, M]), joint_tol_rad=joint_tol_rad, initial_mm=initial_mm,
+        max_rounds=max_rounds, uniform_tol=uniform_tol, max_reparam=max_reparam, smooth_iters=smooth_iters)
+    idx = np.flatnonzero(keep)
+    return Decimation(idx, values[idx].copy(), u2, float(ratio[0]), float(dev[0]), int(rounds[0]))
+
+
+def decimate_many(
+    u: np.ndarray, q: np.ndarray, J: np.ndarray, tol_mm: float, tol_rad: float, mandatory: np.ndarray, starts: np.ndarray,
+    joint_tol_rad: float | None = None, initial_mm: float = 20.0, max_rounds: int = 60,
+    uniform_tol: float = 2e-3, max_reparam: int = 4, smooth_iters: int = 2,
+    extra: tuple[np.ndarray, np.ndarray] | None = None,
+):
+    """:func:`decimate` of many runs at once: blocks ``starts`` (R+1,) of points laid end to end
+    (``u`` restarts at 0 in every block, each block at least 2 points). Every round works on
+    the runs not yet settled, all in the same vectorized operations (one banded spline solve).
+
+    ``extra``: (values (M, e), tolerances (e,)) further path coordinates (external axes) that
+    are fitted with the joints and must stay within their own tolerance.
+
+    Returns ``keep`` (M,) bool, knot values (M, n[+e]) (valid where kept), the re-parameterized
+    ``u`` (M,), and per run the largest error ratio, the speed deviation and the rounds."""
+    M, n = q.shape
+    R = starts.size - 1
+    sizes = np.diff(starts)
+    first, last = starts[:-1], starts[1:] - 1
+    rid = np.repeat(np.arange(R), sizes)
+    if extra is not None:
+        ev, etol = extra
+        qa = np.c_[q, ev]
+    else:
+        etol = np.zeros(0)
+        qa = q
+    keep = mandatory.copy()
+    keep[first] = True
+    keep[last] = True
+    fl = np.floor(u / initial_mm)
+    keep[1:] |= (np.diff(fl) > 0) & (rid[1:] == rid[:-1])
     L = tol_mm / tol_rad
     jtol = joint_tol_rad if joint_tol_rad is not None else 10.0 * tol_rad
     w2 = np.r_[1.0, 1.0, 1.0, L * L, L * L, L * L]
-    ratio = np.zeros(M)
-    dev = 0.0
-    reparam = 0
+    ratio_r = np.zeros(R)
+    dev_r = np.zeros(R)
+    rounds_r = np.zeros(R, np.int64)
+    reparam = np.zeros(R, np.int64)
     u = u.copy()
-    values = q.copy()  # the spline's value at each point if it is a knot (smoothed once a knot)
+    values = qa.copy()
+    active = sizes > 2
     for rounds in range(1, max_rounds + 1):
-        idx = np.flatnonzero(keep)
+        runs = np.flatnonzero(active)
+        if runs.size == 0:
+            break
+        rounds_r[runs] = rounds
+        whole = runs.size == R
+        sel = slice(None) if whole else np.repeat(active, sizes)
+        us, qs, Js, ks, rs = u[sel], qa[sel], J[sel], keep[sel], rid[sel]
+        sz = sizes[runs]
+        st = np.r_[0, np.cumsum(sz)]
+        lst = st[1:] - 1
+        idx = np.flatnonzero(ks)
+        kr = rs[idx]
+        kst = np.r_[0, np.flatnonzero(np.diff(kr)) + 1, idx.size]
         fixed = np.zeros(idx.size, bool)
-        fixed[[0, -1]] = True
-        qk = _smooth(u, q, idx, values[idx].copy(), fixed, smooth_iters)
-        values[idx] = qk
-        spl = CubicSpline(u[idx], qk, bc_type="not-a-knot" if idx.size > 3 else "natural")
-        e = spl(u) - q
-        d = spl(u, 1)
-        xi = np.einsum("mij,mj->mi", J, e)
-        eta = np.einsum("mij,mj->mi", J, d)
+        fixed[kst[:-1]] = True
+        fixed[kst[1:] - 1] = True
+        k = _intervals(ks, lst)
+        vals = values[sel]
+        qk = _smooth(us, qs, idx, vals[idx].copy(), fixed, kst, k, smooth_iters)
+        vals[idx] = qk
+        uk = us[idx]
+        c = fit_many(uk, qk, kst)
+        e = eval_pieces(uk, c, k, us) - qs
+        d = eval_pieces(uk, c, k, us, 1)
+        xi = np.einsum("mij,mj->mi", Js, e[:, :n])
+        eta = np.einsum("mij,mj->mi", Js, d[:, :n])
         den = np.einsum("mi,mi,i->m", eta, eta, w2)
         alpha = np.einsum("mi,mi,i->m", xi, eta, w2) / np.where(den > 0, den, 1.0)
         r = xi - alpha[:, None] * eta
         ej = e - alpha[:, None] * d
-        ratio = np.maximum.reduce([
-            np.linalg.norm(r[:, :3], axis=1) / tol_mm,
-            np.linalg.norm(r[:, 3:], axis=1) / tol_rad,
-            np.abs(ej).max(axis=1) / jtol,
-        ])
-        # the worst free point of every interval [idx[k], idx[k+1]) that fails
-        free_ratio = np.where(keep, 0.0, ratio)
+        parts = [np.linalg.norm(r[:, :3], axis=1) / tol_mm, np.linalg.norm(r[:, 3:], axis=1) / tol_rad,
+                 np.abs(ej[:, :n]).max(axis=1) / jtol]
+        if etol.size:
+            parts.append((np.abs(ej[:, n:]) / etol).max(axis=1))
+        ratio = np.maximum.reduce(parts)
+        free_ratio = np.where(ks, 0.0, ratio)
         mx = np.maximum.reduceat(ratio, idx)
         mx_free = np.maximum.reduceat(free_ratio, idx)
         bad = (mx > 1.0) & (mx_free > 0.0)
+        run_ratio = np.maximum.reduceat(ratio, st[:-1])
+        ratio_r[runs] = run_ratio
+        bad_run = np.zeros(runs.size, bool)
         if bad.any():
-            iv = np.cumsum(keep) - 1
-            cand = np.flatnonzero((free_ratio == mx_free[iv]) & bad[iv] & ~keep)
-            _, first = np.unique(iv[cand], return_index=True)
-            keep[cand[first]] = True
-            continue
-        # within tolerance: is the parameter the spline's arc length?
-        speed = np.sqrt(np.einsum("mi,mi->m", eta[:, :3], eta[:, :3]) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", d, d))
-        dev = float(np.max(np.abs(speed - 1.0)))
-        if dev <= uniform_tol or reparam >= max_reparam:
-            break
-        reparam += 1
-        u = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u))]
-    else:  # pragma: no cover - max_rounds is far above what doubling needs
-        keep[ratio > 1.0] = True
-        values[keep] = q[keep]
-    idx = np.flatnonzero(keep)
-    return Decimation(idx, values[idx].copy(), u, float(ratio.max()), dev, rounds)
+            iv = np.cumsum(ks) - 1
+            cand = np.flatnonzero((free_ratio == mx_free[iv]) & bad[iv] & ~ks)
+            _, firstc = np.unique(iv[cand], return_index=True)
+            ks[cand[firstc]] = True
+            bad_run[np.unique(np.searchsorted(st, cand[firstc], side="right") - 1)] = True
+        # runs within tolerance: is the parameter the spline's arc length?
+        speed = np.sqrt(np.einsum("mi,mi->m", eta[:, :3], eta[:, :3]) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", d[:, :n], d[:, :n]))
+        dev = np.maximum.reduceat(np.abs(speed - 1.0), st[:-1])
+        ok = ~bad_run
+        dev_r[runs[ok]] = dev[ok]
+        done = ok & ((dev <= uniform_tol) | (reparam[runs] >= max_reparam))
+        again = ok & ~done
+        if again.any():
+            reparam[runs[again]] += 1
+            ptr = np.repeat(again, sz)
+            step = np.r_[0.0, 0.5 * (speed[1:] + speed[:-1]) * np.diff(us)]
+            step[st[:-1]] = 0.0
+            cum = np.cumsum(step)
+            cum -= np.repeat(cum[st[:-1]], sz)
+            us = np.where(ptr, cum, us)
+        if rounds == max_rounds:  # pragma: no cover - far above what doubling needs
+            over = ratio > 1.0
+            ks |= over
+            vals[over] = qs[over]
+        # write back
+        keep[sel] = ks
+        values[sel] = vals
+        u[sel] = us
+        active[runs[done]] = False
+    return keep, values, u, ratio_r, dev_r, rounds_r
 
 
 # ---------------------------------------------------------------------------
 # 3. the spline
 
 
+def fit_many(x: np.ndarray, y: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Cubic splines through many independent blocks of knots laid end to end, in one banded solve.
+
+    ``x`` (K,) strictly increasing inside every block, ``y`` (K, n), ``starts`` (R+1,) the block
+    boundaries (block r is ``starts[r]:starts[r+1]``, at least 2 knots). Blocks of more than
+    3 knots get scipy's not-a-knot conditions, smaller ones natural ends (what
+    ``CubicSpline(bc_type=...)`` does, to rounding). Returns the coefficients (4, K, n) of the
+    interval starting at every knot (``((c0 d + c1) d + c2) d + c3``, d = s − x_i); the row of a
+    block's last knot is zero."""
+    y = np.asarray(y, dtype=np.float64)
+    K = x.shape[0]
+    n = y.shape[1]
+    first = starts[:-1]
+    last = starts[1:] - 1
+    size = last - first + 1
+    dx = np.diff(x)
+    within = np.ones(max(K - 1, 0), bool)
+    within[last[:-1]] = False  # the step from a block's last knot to the next block's first
+    dx = np.where(within, dx, 1.0)
+    slope = np.diff(y, axis=0) / dx[:, None]
+    A = np.zeros((3, K))
+    b = np.zeros((K, n))
+    inner = np.ones(K, bool)
+    inner[first] = False
+    inner[last] = False
+    i = np.flatnonzero(inner)
+    A[1, i] = 2.0 * (dx[i - 1] + dx[i])
+    A[0, i + 1] = dx[i - 1]
+    A[2, i - 1] = dx[i]
+    b[i] = 3.0 * (dx[i, None] * slope[i - 1] + dx[i - 1, None] * slope[i])
+    nak = size > 3
+    f, l_ = first[nak], last[nak]
+    d = x[f + 2] - x[f]
+    A[1, f] = dx[f + 1]
+    A[0, f + 1] = d
+    b[f] = ((dx[f] + 2.0 * d)[:, None] * dx[f + 1, None] * slope[f] + (dx[f] ** 2)[:, None] * slope[f + 1]) / d[:, None]
+    d = x[l_] - x[l_ - 2]
+    A[1, l_] = dx[l_ - 2]
+    A[2, l_ - 1] = d
+    b[l_] = ((dx[l_ - 1] ** 2)[:, None] * slope[l_ - 2] + ((2.0 * d + dx[l_ - 1]) * dx[l_ - 2])[:, None] * slope[l_ - 1]) / d[:, None]
+    f, l_ = first[~nak], last[~nak]
+    A[1, f] = 2.0
+    A[0, f + 1] = 1.0
+    b[f] = 3.0 * slope[f]
+    A[1, l_] = 2.0
+    A[2, l_ - 1] = 1.0
+    b[l_] = 3.0 * slope[l_ - 1]
+    m = solve_banded((1, 1), A, b, overwrite_ab=True, overwrite_b=True, check_finite=False)
+    c = np.zeros((4, K, n))
+    j = np.flatnonzero(within)
+    h = dx[j, None]
+    t = (m[j] + m[j + 1] - 2.0 * slope[j]) / h
+    c[0, j] = t / h
+    c[1, j] = (slope[j] - m[j]) / h - t
+    c[2, j] = m[j]
+    c[3, j] = y[j]
+    return c
+
+
+def eval_pieces(x: np.ndarray, c: np.ndarray, k: np.ndarray, s: np.ndarray, order: int = 0) -> np.ndarray:
+    """Values (m, n) of the cubic pieces ``c`` (4, K, n) over knots ``x`` at ``s`` (m,) in intervals ``k`` (m,)."""
+    d = (s - x[k])[:, None]
+    if order == 0:
+        return ((c[0, k] * d + c[1, k]) * d + c[2, k]) * d + c[3, k]
+    if order == 1:
+        return (3.0 * c[0, k] * d + 2.0 * c[1, k]) * d + c[2, k]
+    return 6.0 * c[0, k] * d + 2.0 * c[1, k]
+
+
 class JointSpline:
     """Cubic spline q(s) of the joints over s ∈ [0, 1] with its first and second derivative.
 
-    ``s_knots`` (K,), ``q_knots`` (K, n). ``__call__(s, order)`` gives (m, n)."""
+    ``s_knots`` (K,), ``q_knots`` (K, n) (not-a-knot ends; natural for K ≤ 3, as before).
+    ``__call__(s, order)`` gives (m, n). :meth:`from_pieces` wraps coefficients already fitted
+    (the batched fit of many runs, :func:`fit_many`) without copying."""
 
-    def __init__(self, s_knots: np.ndarray, q_knots: np.ndarray):
+    def __init__(self, s_knots: np.ndarray, q_knots: np.ndarray, coeffs: np.ndarray | None = None):
         self.s_knots = np.asarray(s_knots, dtype=np.float64)
         self.q_knots = np.asarray(q_knots, dtype=np.float64)
-        bc = "not-a-knot" if self.s_knots.size > 3 else "natural"
-        self._d0 = CubicSpline(self.s_knots, self.q_knots, bc_type=bc)
-        self._d1 = self._d0.derivative(1)
-        self._d2 = self._d0.derivative(2)
+        K = self.s_knots.size
+        self.c = coeffs if coeffs is not None else fit_many(self.s_knots, self.q_knots, np.array([0, K]))
+
+    @classmethod
+    def from_pieces(cls, s_knots: np.ndarray, q_knots: np.ndarray, coeffs: np.ndarray) -> JointSpline:
+        return cls(s_knots, q_knots, coeffs)
 
     @property
     def dof(self) -> int:
         return self.q_knots.shape[1]
 
+    def interval(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self.s_knots, s, side="right") - 1, 0, self.s_knots.size - 2)
+
     def __call__(self, s, order: int = 0) -> np.ndarray:
         s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
-        return (self._d0, self._d1, self._d2)[order](s)
+        shape = s.shape
+        s = s.reshape(-1)
+        out = eval_pieces(self.s_knots, self.c, self.interval(s), s, order)
+        return out.reshape(shape + (self.dof,))
+
+    def derivatives(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, q′, q″ (m, n) at s (m,), one interval search."""
+        s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+        k = self.interval(s)
+        d = (s - self.s_knots[k])[:, None]
+        c0, c1, c2 = self.c[0, k], self.c[1, k], self.c[2, k]
+        q = ((c0 * d + c1) * d + c2) * d + self.c[3, k]
+        q1 = (3.0 * c0 * d + 2.0 * c1) * d + c2
+        q2 = 6.0 * c0 * d + 2.0 * c1
+        return q, q1, q2

@@ -58,6 +58,7 @@ class _Run:
     knots_count: int = 0
     dense_count: int = 0
     fallback_lines: tuple[int, ...] = ()  # global indices of points whose motion stayed joint-interpolated
+    analytic: bool = False  # profile in closed form (nearly constant bounds), not toppra's
 
     def cap_at(self, s: np.ndarray) -> np.ndarray:
         if self.knot_cap.size == 0:
@@ -111,6 +112,8 @@ def time_parameterize(
     verify_tolerance: float = verifymod.TOLERANCE,
     max_replans: int = 3,
     corner_deg: float | None = 45.0,
+    batch: bool = True,
+    analytic_spread: float | None = 1.002,
 ) -> TimingResult:
     """Time-parameterize a configured path.
 
@@ -135,6 +138,11 @@ def time_parameterize(
       interval split in ``grid_per_knot``, no interval longer than 1/``min_intervals``), refined
       where the discretization costs time; ``grid_factor`` > 1 splits the final grid once more
       (the accuracy reference of the benchmark and tests).
+    - ``batch``: prepare and solve all CP runs together (one decimation, one TOPPRA problem per
+      refinement round); False: one run at a time (the reference of the tests).
+    - ``analytic_spread``: runs whose first-order bound varies by at most this ratio (x = ṡ²)
+      and whose curvature is mild get the closed-form trapezoid instead of toppra (batch
+      only, ``grid_factor`` 1 only); None: toppra for every run.
 
     Returns a :class:`~postproc.timing.result.TimingResult` (status never None); raises
     :class:`~postproc.errors.InputError` for arrays of the wrong shape or non-positive
@@ -217,6 +225,33 @@ def time_parameterize(
     dense_total = 0
     fallback_lines: list[int] = []
     clock["prepare"] += _time.perf_counter() - t_start
+    cp_ab = [(seg[1], seg[2]) for seg in segs if seg[0] == "cp"]
+    t0 = _time.perf_counter()
+    if batch:
+        prepared = _prepare_runs(robot, Q, P, V, cart, aux, tool_group, cp_ab, tools, tolerance_mm, tol_rad, tcp_margin,
+                                 grid_per_knot, min_intervals)
+    else:
+        prepared = [_prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tolerance_mm, tol_rad, tcp_margin,
+                                 grid_per_knot, min_intervals) for a, b in cp_ab]
+    clock["prepare"] += _time.perf_counter() - t0
+    for run in prepared:
+        knots_total += run.knots_count
+        dense_total += run.dense_count
+        fallback_lines += [int(L[i]) for i in run.fallback_lines]
+    moving = [r for r in prepared if r.spline is not None]
+    t0 = _time.perf_counter()
+    if batch:
+        bad, msg = _solve_runs(robot, moving, vplan, aplan, factor=grid_factor, analytic=analytic_spread)
+        if msg:
+            r = moving[bad]
+            return failed(f"lines {int(L[r.first + 1])}-{int(L[r.last])}: {msg}")
+    else:
+        for r in moving:
+            msg = _solve_run(robot, r, vplan, aplan, factor=grid_factor)
+            if msg:
+                return failed(f"lines {int(L[r.first + 1])}-{int(L[r.last])}: {msg}")
+    clock["toppra"] += _time.perf_counter() - t0
+    it = iter(prepared)
     for seg in segs:
         if seg[0] == "ptp":
             t0 = _time.perf_counter()
@@ -227,23 +262,12 @@ def time_parameterize(
                 return failed(f"line {int(L[k])}: PTP move cannot be planned: {plan.message}")
             segments.append(PTPSegment(0.0, plan, Q[k - 1].copy(), Q[k].copy(), k, int(tool_group[k])))
             continue
-        a, b = seg[1], seg[2]
-        t0 = _time.perf_counter()
-        run = _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tolerance_mm, tol_rad, tcp_margin,
-                           grid_per_knot, min_intervals)
-        knots_total += run.knots_count
-        dense_total += run.dense_count
-        fallback_lines += [int(L[i]) for i in run.fallback_lines]
-        clock["prepare"] += _time.perf_counter() - t0
+        run = next(it)
+        a, b = run.first, run.last
         if run.spline is None:  # the run does not move
             zero = planner.plan(Q[a], Q[a])
             segments.append(PTPSegment(0.0, zero, Q[a].copy(), Q[a].copy(), b, run.tool_id))
             continue
-        t0 = _time.perf_counter()
-        msg = _solve_run(robot, run, vplan, aplan, factor=grid_factor)
-        clock["toppra"] += _time.perf_counter() - t0
-        if msg:
-            return failed(f"lines {int(L[a + 1])}-{int(L[b])}: {msg}")
         runs[len(segments)] = run
         segments.append(_segment(run))
 
@@ -263,10 +287,14 @@ def time_parameterize(
                 continue
             run = runs[int(k)]
             seg = traj.segments[int(k)]
-            iv = seg.interval(found.hot_times[sid == k] - seg.t0)
-            run.grid = refine_grid(run.grid, iv)
             t1 = _time.perf_counter()
-            msg = _solve_run(robot, run, vplan, aplan, rounds=0)
+            if run.analytic:  # the closed form did not hold between gridpoints: toppra on the full grid
+                run.analytic = False
+                msg = _solve_run(robot, run, vplan, aplan)
+            else:
+                iv = seg.interval(found.hot_times[sid == k] - seg.t0)
+                run.grid = refine_grid(run.grid, iv)
+                msg = _solve_run(robot, run, vplan, aplan, rounds=0)
             clock["toppra"] += _time.perf_counter() - t1
             if msg:
                 return failed(f"lines {int(L[run.first + 1])}-{int(L[run.last])}: {msg}")
@@ -415,6 +443,182 @@ def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_
                 knots_count=int(knots.size), dense_count=int(u.size), fallback_lines=fallback_lines)
 
 
+def _prepare_runs(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv) -> list[_Run]:
+    """:func:`_prepare_run` of many runs at once (one densification, one Jacobian, one
+    decimation and one spline solve per tool): the runs' points are laid end to end, the
+    first point of each run joining nothing (its motion belongs to the segment before)."""
+    R = len(ab)
+    out: list[_Run | None] = [None] * R
+    n = Q.shape[1]
+    A = np.array([a for a, _ in ab], np.int64)
+    B = np.array([b for _, b in ab], np.int64)
+    tids = tool_group[A + 1]
+    for tid in np.unique(tids):
+        rr = np.flatnonzero(tids == tid)
+        t = tools[int(tid)]
+        m = B[rr] - A[rr] + 1
+        st = np.r_[0, np.cumsum(m)]
+        gidx = np.repeat(A[rr] - st[:-1], m) + np.arange(st[-1])  # concatenated -> global point
+        q = Q[gidx]
+        p = P[gidx].copy()
+        p[st[:-1]] = pathmod.tcp_positions_of(robot, q[st[:-1]], t)  # the start with this run's tool
+        cartc = cart[gidx].copy()
+        cartc[st[:-1]] = False
+        dense = pathmod.densify(robot, q, p, t, cartc, aux[gidx], tol_mm, tol_rad)
+        own = np.searchsorted(st, dense.owner, side="right") - 1  # run (in rr) of every dense point
+        pos_orig = np.flatnonzero(dense.original)
+        dfirst, dlast = pos_orig[st[:-1]], pos_orig[st[1:] - 1]
+        dp = np.diff(dense.p, axis=0)
+        dq = np.diff(dense.q, axis=0)
+        step = np.sqrt(np.einsum("mi,mi->m", dp, dp) + pathmod.JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", dq, dq))
+        step[own[1:] != own[:-1]] = 0.0
+        u = np.r_[0.0, np.cumsum(step)]
+        u -= np.repeat(u[dfirst], np.diff(np.r_[dfirst, u.size]))
+        total = u[dlast]
+        moving = total > 1e-9
+        fb_run = np.searchsorted(st, dense.fallback, side="right") - 1
+        dcount = np.diff(np.r_[dfirst, u.size])
+        for k in np.flatnonzero(~moving):
+            a, b = int(A[rr[k]]), int(B[rr[k]])
+            fl = tuple(int(gidx[j]) for j in dense.fallback[fb_run == k])
+            out[rr[k]] = _Run(a, b, int(tid), t, None, np.zeros(1), np.zeros(0), np.zeros(b - a + 1), np.zeros((b - a + 1, 6, n)),
+                              Q[a : b + 1], np.zeros(1), dense_count=int(dcount[k]), fallback_lines=fl)
+        if not moving.any():
+            continue
+        mv = moving[own]
+        uniq = np.r_[True, np.diff(u) > 1e-9 * np.maximum(total[own[1:]], 1.0)]
+        uniq[dfirst] = True
+        uniq &= mv
+        uidx = np.flatnonzero(uniq)
+        ui_of = np.cumsum(uniq) - 1
+        qu, uu, ru = dense.q[uidx], u[uidx], own[uidx]
+        J = robot.jacobian(qu, pathmod.tool_transform(t))
+        # mandatory knots: original points where the programmed speed changes, ends of fallback motions
+        vg = V[gidx]
+        must_d = np.zeros(u.size, bool)
+        inner = np.ones(gidx.size, bool)
+        inner[st[:-1]] = False
+        inner[st[1:] - 1] = False
+        ch = np.flatnonzero(inner[:-1] & (vg[:-1] != vg[1:]))
+        must_d[pos_orig[ch]] = True
+        if dense.fallback.size:
+            must_d[pos_orig[dense.fallback]] = True
+            must_d[pos_orig[dense.fallback - 1]] = True
+        must = np.zeros(uidx.size, bool)
+        must[ui_of[np.flatnonzero(must_d & mv)]] = True
+        mr = np.flatnonzero(moving)
+        ust = np.r_[0, np.cumsum(np.bincount(ru, minlength=rr.size)[mr])]
+        keep, values, u2, _, _, _ = pathmod.decimate_many(uu, qu, J, tol_mm, tol_rad, must, ust)
+        tot = u2[ust[1:] - 1]
+        kidx = np.flatnonzero(keep)
+        krun = np.searchsorted(ust, kidx, side="right") - 1
+        kst = np.r_[0, np.cumsum(np.bincount(krun, minlength=mr.size))]
+        sk = u2[kidx] / tot[krun]
+        sk[kst[1:] - 1] = 1.0
+        vk = values[kidx]
+        C = pathmod.fit_many(sk, vk, kst)
+        owner_g = gidx[dense.owner[uidx]]  # global point owning every unique point
+        kcap = V[owner_g[kidx]] * 1000.0 * (1.0 - tcp_margin)
+        for j, k in enumerate(mr):
+            r = rr[k]
+            a, b = int(A[r]), int(B[r])
+            ka, kb = kst[j], kst[j + 1]
+            knots = sk[ka:kb]
+            spline = pathmod.JointSpline.from_pieces(knots, vk[ka:kb], C[:, ka:kb])
+            po = pos_orig[st[k] : st[k + 1]]
+            point_s = np.minimum(u2[ui_of[po]] / tot[j], 1.0)
+            fl = tuple(int(gidx[x]) for x in dense.fallback[fb_run == k])
+            out[r] = _Run(a, b, int(tid), t, spline, knots, kcap[ka + 1 : kb], point_s, J[ui_of[po]], Q[a : b + 1],
+                          make_grid(knots, per_knot, min_iv), knots_count=int(kb - ka), dense_count=int(dcount[k]), fallback_lines=fl)
+    return out  # type: ignore[return-value]
+
+
+def _solve_runs(robot, runs: list[_Run], vplan, aplan, rounds: int = 2, factor: int = 1, analytic: float | None = 1.002) -> tuple[int, str]:
+    """:func:`_solve_run` of many runs in lockstep: every round the bounds of all runs still
+    refining in one vectorized pass per tool and one TOPPRA problem for all of them
+    (:func:`toppra_adapter.solve_many`). Runs whose bounds are nearly constant (``analytic``:
+    the largest ratio of the first-order bound) get the closed-form trapezoid instead
+    (:func:`toppra_adapter.constant_profile`). Returns (index of a run that failed or -1, message)."""
+
+    def bounds_of(rs, grids, interior=3):
+        out = [None] * len(rs)
+        tids = np.array([r.tool_id for r in rs])
+        for tid in np.unique(tids):
+            sel = np.flatnonzero(tids == tid)
+            b = toppra_adapter.bounds_many(robot, [(rs[i].spline, grids[i], rs[i].knots, rs[i].knot_cap) for i in sel],
+                                           rs[sel[0]].tool_t, vplan, aplan, interior=interior)
+            for i, bb in zip(sel, b):
+                out[i] = bb
+        return out
+
+    todo = list(runs)
+    if analytic is not None and factor == 1 and todo:
+        bnds = bounds_of(todo, [r.grid for r in todo])
+        rest = []
+        for r, b in zip(todo, bnds):
+            prof = toppra_adapter.constant_profile(b, aplan, spread=analytic)
+            if prof is not None and prof.ok:
+                r.bounds, r.profile, r.analytic = b, prof, True
+            else:
+                rest.append(r)
+        todo = rest
+    if not todo:
+        return -1, ""
+    if rounds:
+        ends = bounds_of(todo, [np.array([r.grid[0], r.grid[-1]]) for r in todo], interior=0)
+        for r, b in zip(todo, ends):
+            r.grid = _rest_refined(robot, r, vplan, aplan, b)
+    active = list(todo)
+    for rd in range(rounds + 1):
+        bnds = bounds_of(active, [r.grid for r in active])
+        profs = toppra_adapter.solve_many(bnds, aplan)
+        still = []
+        for r, b, pr in zip(active, bnds, profs):
+            r.bounds, r.profile = b, pr
+            if not pr.ok:
+                return runs.index(r), pr.message
+            if rd < rounds and _refine(r):
+                still.append(r)
+        active = still
+        if not active:
+            break
+    if factor > 1:
+        f = np.arange(1, factor) / factor
+        for r in todo:
+            g = r.grid
+            r.grid = np.unique(np.r_[g, (g[:-1, None] + f[None, :] * np.diff(g)[:, None]).ravel()])
+        bnds = bounds_of(todo, [r.grid for r in todo])
+        for r, b, pr in zip(todo, bnds, toppra_adapter.solve_many(bnds, aplan)):
+            r.bounds, r.profile = b, pr
+            if not pr.ok:
+                return runs.index(r), pr.message
+    return -1, ""
+
+
+def _refine(run: _Run) -> bool:
+    """Split the intervals where the profile of ``run`` changes speed by more than 20 % within
+    one interval lasting over a millisecond, or runs on a first-order bound that varies by more
+    than 1 % inside it; False when nothing is worth splitting (the grid stays)."""
+    pr, bnd = run.profile, run.bounds
+    sd = pr.sd
+    dt = np.diff(pr.t)
+    loss = dt - np.diff(pr.s) / np.maximum(np.maximum(sd[1:], sd[:-1]), 1e-300)
+    ramp = (np.abs(np.diff(sd)) > 0.2 * np.maximum(sd[1:], sd[:-1])) & (loss > max(1e-3, 2e-4 * pr.duration))
+    x = sd * sd
+    xf = bnd.x_first
+    on_bound = (x[:-1] >= 0.98 * xf[:-1]) | (x[1:] >= 0.98 * xf[1:])
+    coarse = on_bound & (bnd.spread > 1.01)
+    gain = loss[ramp].sum() + (dt[coarse] * (bnd.spread[coarse] - 1.0)).sum()
+    if not (ramp.any() or coarse.any()) or gain < 1e-3 * pr.duration:
+        return False
+    split = np.flatnonzero(ramp | coarse)
+    f = np.arange(1, 4) / 4.0
+    g = run.grid
+    extra = (g[split][:, None] + f[None, :] * (g[split + 1] - g[split])[:, None]).ravel()
+    run.grid = np.unique(np.r_[g, extra])
+    return True
+
+
 def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 2, factor: int = 1) -> str:
     """Bounds and toppra on the run's grid, refined where the discretization costs time; ''
     when it worked, else the message.
@@ -464,13 +668,14 @@ def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 2, factor: int = 1)
     return ""
 
 
-def _rest_refined(robot, run: _Run, vplan, aplan) -> np.ndarray:
+def _rest_refined(robot, run: _Run, vplan, aplan, b=None) -> np.ndarray:
     """The grid with gridpoints at geometrically shrinking distances from both ends, down to an
     eighth of the distance the run needs to reach its speed from rest (a constant-s̈ interval
     longer than that ramp would make the start and the stop slow)."""
     g = run.grid
     ends = np.array([g[0], g[-1]])
-    b = toppra_adapter.bounds(robot, run.spline, ends, run.tool_t, vplan, aplan, run.cap_at, interior=0)
+    if b is None:
+        b = toppra_adapter.bounds(robot, run.spline, ends, run.tool_t, vplan, aplan, run.cap_at, interior=0)
     x = np.minimum(b.x_first, b.x_acc)
     with np.errstate(divide="ignore"):
         sdd = np.min(np.where(np.abs(b.q1) > 0, aplan / np.where(np.abs(b.q1) > 0, np.abs(b.q1), 1.0), np.inf), axis=1)

@@ -51,6 +51,8 @@ class Bounds:
     x_tcp: np.ndarray
     x_acc: np.ndarray
     spread: np.ndarray
+    lo: float = float("nan")  # least first-order bound over all samples of the run (bounds_many)
+    hi: float = float("nan")  # largest
 
     @property
     def x_first(self) -> np.ndarray:
@@ -128,6 +130,139 @@ def bounds(robot, spline: JointSpline, s: np.ndarray, tool_t: np.ndarray, vmax, 
     return Bounds(s, q1, q2, p1_all[:K], envelope(xv_all), envelope(xt_all), xa, spread)
 
 
+def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3) -> list[Bounds]:
+    """:func:`bounds` of many runs with one tool in one vectorized pass (one Jacobian call).
+
+    ``items``: (spline, gridpoints s, knots, knot_cap) per run, the cap of knot interval k
+    being ``knot_cap[k]`` (mm/s; the least of the two intervals at a knot, as ``_Run.cap_at``).
+    Returns the per-run :class:`Bounds`; each also gets ``lo``/``hi``, the least and largest
+    first-order bound over the run's samples (see :func:`constant_profile`)."""
+    from postproc.timing.path import tool_transform
+
+    R = len(items)
+    if R == 0:
+        return []
+    G = np.array([it[1].size for it in items])
+    gst = np.r_[0, np.cumsum(G)]
+    rid_g = np.repeat(np.arange(R), G)
+    s = np.concatenate([it[1] for it in items])
+    Kn = np.array([it[0].s_knots.size for it in items])
+    kst = np.r_[0, np.cumsum(Kn)]
+    key_k = np.concatenate([it[0].s_knots + 2.0 * r for r, it in enumerate(items)])
+    C = np.concatenate([it[0].c for it in items], axis=1)
+    caps = [it[3] for it in items]
+    capc = np.concatenate([c if c.size else np.full(1, np.inf) for c in caps])
+    cst = np.r_[0, np.cumsum([max(c.size, 1) for c in caps])]
+    # interior samples of every interval inside a run
+    inner = np.ones(s.size - 1, bool)
+    inner[gst[1:-1] - 1] = False
+    iv = np.flatnonzero(inner)
+    f = np.arange(1, interior + 1) / (interior + 1)
+    s_in = (s[iv, None] + f[None, :] * (s[iv + 1] - s[iv])[:, None]).ravel()
+    rid_in = np.repeat(rid_g[iv], interior)
+    s_all = np.r_[s, s_in]
+    rid_all = np.r_[rid_g, rid_in]
+    key = s_all + 2.0 * rid_all
+    k = np.clip(np.searchsorted(key_k, key, side="right") - 1, kst[rid_all], kst[rid_all + 1] - 2)
+    d = (s_all - key_k[k] + 2.0 * rid_all)[:, None]
+    c0, c1, c2 = C[0, k], C[1, k], C[2, k]
+    q = ((c0 * d + c1) * d + c2) * d + C[3, k]
+    q1_all = (3.0 * c0 * d + 2.0 * c1) * d + c2
+    n = q.shape[1]
+    J = robot.jacobian(q, tool_transform(tool_t))
+    p1_all = np.linalg.norm(np.einsum("kij,kj->ki", J[:, :3, :], q1_all), axis=1)
+    # TCP cap: the least of the two knot intervals at s (as _Run.cap_at)
+    hi_k = Kn - 2
+    kl = np.clip(np.searchsorted(key_k, key, side="right") - 1 - kst[rid_all], 0, hi_k[rid_all])
+    kr = np.clip(np.searchsorted(key_k, key, side="left") - 1 - kst[rid_all], 0, hi_k[rid_all])
+    has_cap = np.array([c.size > 0 for c in caps])[rid_all]
+    cap = np.where(has_cap, np.minimum(capc[cst[rid_all] + kl], capc[cst[rid_all] + kr]), np.inf)
+    aq = np.abs(q1_all)
+    with np.errstate(divide="ignore"):
+        xv_all = np.where(aq > 0, (vmax / np.where(aq > 0, aq, 1.0)) ** 2, _BIG).min(axis=1)
+        xt_all = np.where(p1_all > 0, (cap / np.where(p1_all > 0, p1_all, 1.0)) ** 2, _BIG)
+    xt_all = np.minimum(xt_all, _BIG)
+    S = s.size
+    ni = iv.size
+
+    def envelope(x_all):
+        x = x_all[:S].copy()
+        if interior and ni:
+            mid = x_all[S:].reshape(ni, interior).min(axis=1)
+            x[iv] = np.minimum(x[iv], mid)
+            x[iv + 1] = np.minimum(x[iv + 1], mid)
+        return np.minimum(x, _BIG)
+
+    q1 = q1_all[:S]
+    q2 = (6.0 * c0[:S] * d[:S] + 2.0 * c1[:S])
+    xa = acceleration_mvc(q1, q2, amax)
+    xf = np.minimum(xv_all, xt_all)
+    lo = np.minimum(xf[iv], xf[iv + 1])
+    hi = np.maximum(xf[iv], xf[iv + 1])
+    if interior and ni:
+        inn = xf[S:].reshape(ni, interior)
+        lo = np.minimum(lo, inn.min(axis=1))
+        hi = np.maximum(hi, inn.max(axis=1))
+    spread = np.sqrt(np.maximum(hi, 1e-300) / np.maximum(lo, 1e-300))
+    xv, xt = envelope(xv_all), envelope(xt_all)
+    run_lo = np.full(R, np.inf)
+    run_hi = np.zeros(R)
+    np.minimum.at(run_lo, rid_all, xf)
+    np.maximum.at(run_hi, rid_all, xf)
+    out = []
+    for r in range(R):
+        a, b = gst[r], gst[r + 1]
+        ia, ib = a - r, b - r - 1  # interval slots of run r
+        out.append(Bounds(s[a:b], q1[a:b], q2[a:b], p1_all[a:b], xv[a:b], xt[a:b], xa[a:b], spread[ia:ib],
+                          float(run_lo[r]), float(run_hi[r])))
+    return out
+
+
+def constant_profile(bnd: Bounds, amax: np.ndarray, spread: float = 1.002, curvature: float = 0.5):
+    """The rest-to-rest profile of a run whose bounds are nearly constant, in closed form, or None.
+
+    Applies when the first-order bound varies by at most ``spread`` (ratio of x = ṡ²) over the
+    run's samples and the path curvature uses at most ``curvature`` of every joint's
+    acceleration at that speed: then cruise at x_c = the least bound, start with the largest
+    constant s̈ that every joint allows at every gridpoint of the ramp for any x ≤ x_c
+    (q′_j s̈ + q″_j x within ±a_j; linear in x, so x = 0 and x = x_c are the cases), stop
+    likewise: a trapezoid (or a triangle) of 3 intervals, never faster than the bounds allow
+    at the gridpoints, within ≈ (spread − 1) / 2 of toppra's cruise."""
+    lo, hi = bnd.lo, bnd.hi
+    if not (np.isfinite(lo) and lo > 0 and hi <= spread * lo):
+        return None
+    xc = lo
+    s = bnd.s
+    q1, q2 = bnd.q1, bnd.q2
+    if np.any(np.abs(q2) * xc > curvature * amax):
+        return None
+    aq = np.abs(q1)
+    sg = np.sign(q1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # s̈ = +u: q′u ≤ a − q″x on the side q′ points to, for x in {0, x_c}
+        ua = np.where(aq > 0, (amax - np.maximum(0.0, sg * q2 * xc)) / np.where(aq > 0, aq, 1.0), np.inf).min(axis=1)
+        ud = np.where(aq > 0, (amax - np.maximum(0.0, -sg * q2 * xc)) / np.where(aq > 0, aq, 1.0), np.inf).min(axis=1)
+    if not (np.all(ua > 0) and np.all(ud > 0)):
+        return None
+    u_a, u_d = ua.min(), ud.min()
+    for _ in range(3):  # the ramps only need the gridpoints they cross (and the one beyond)
+        ka = int(np.searchsorted(s, xc / (2.0 * u_a), side="left"))
+        kd = int(np.searchsorted(s, 1.0 - xc / (2.0 * u_d), side="right")) - 1
+        u_a = ua[: min(ka, s.size - 1) + 1].min()
+        u_d = ud[max(kd, 0) :].min()
+    if not (np.isfinite(u_a) and np.isfinite(u_d)):
+        return None
+    ra, rd = xc / (2.0 * u_a), xc / (2.0 * u_d)
+    if ra + rd < 1.0:
+        ss = np.array([0.0, ra, 1.0 - rd, 1.0])
+        sd = np.array([0.0, np.sqrt(xc), np.sqrt(xc), 0.0])
+    else:
+        xp = 2.0 / (1.0 / u_a + 1.0 / u_d)
+        ss = np.array([0.0, xp / (2.0 * u_a), 1.0])
+        sd = np.array([0.0, np.sqrt(xp), 0.0])
+    return profile_from_sd(ss, sd)
+
+
 @dataclass(frozen=True, eq=False)
 class Profile:
     """Path profile at gridpoints ``s`` (K,): ``sd`` (K,) ds/dt, ``sdd`` (K−1,) constant on each
@@ -189,7 +324,7 @@ def solve(spline: JointSpline, bnd: Bounds, amax: np.ndarray, scale: float | Non
     x_first = bnd.x_first
     T = scale if scale is not None else duration_estimate(s, np.minimum(x_first, bnd.x_acc))
     T = float(min(max(T, 1e-3), 1e7))
-    n = spline.dof
+    n = bnd.q1.shape[1]
 
     class _Path(AbstractGeometricPath):
         def __init__(self):
@@ -251,3 +386,92 @@ def solve(spline: JointSpline, bnd: Bounds, amax: np.ndarray, scale: float | Non
     sd[0] = 0.0
     sd[-1] = 0.0
     return profile_from_sd(s, sd)
+
+
+def solve_many(bnds: list[Bounds], amax: np.ndarray) -> list[Profile]:
+    """:func:`solve` of many runs in one TOPPRA problem: the runs' grids laid end to end in σ
+    (each scaled by its own duration estimate), x = 0 forced at every run's first and last
+    gridpoint, an idle interval between runs (x = 0 at both ends: s̈ = 0, no constraint
+    binds). One call instead of one per run: toppra's set-up costs more than a short run's
+    passes. Should the joint problem fail, the runs are solved one by one (the failing one
+    then reports its own message)."""
+    R = len(bnds)
+    if R == 0:
+        return []
+    if R == 1:
+        return [solve(None, bnds[0], amax)]
+    try:
+        import toppra  # noqa: F401
+        from toppra.algorithm import TOPPRA
+        from toppra.constraint import DiscretizationType
+        from toppra.constraint.linear_constraint import LinearConstraint, canlinear_colloc_to_interpolate
+        from toppra.interpolator import AbstractGeometricPath
+    except Exception as exc:  # noqa: BLE001  # pragma: no cover
+        return [_failed(f"toppra cannot be imported: {type(exc).__name__}: {exc}")] * R
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    n = bnds[0].q1.shape[1]
+    Ts = np.array([float(min(max(duration_estimate(b.s, np.minimum(b.x_first, b.x_acc)), 1e-3), 1e7)) for b in bnds])
+    sizes = np.array([b.s.size for b in bnds])
+    st = np.r_[0, np.cumsum(sizes)]
+    offs = np.r_[0.0, np.cumsum(Ts + 1.0)[:-1]]
+    Tg = np.repeat(Ts, sizes)
+    grid = np.concatenate([offs[r] + b.s * Ts[r] for r, b in enumerate(bnds)])
+    xf = np.concatenate([b.x_first for b in bnds])
+    xb = np.zeros((grid.size, 2))
+    xb[:, 1] = np.minimum(xf * Tg * Tg, 1e8)
+    xb[st[:-1], 1] = 0.0
+    xb[st[1:] - 1, 1] = 0.0
+    ps = np.concatenate([b.q1 for b in bnds]) / Tg[:, None]
+    pss = np.concatenate([b.q2 for b in bnds]) / (Tg * Tg)[:, None]
+    end = float(grid[-1])
+
+    class _Path(AbstractGeometricPath):
+        def __call__(self, ss, order=0):  # pragma: no cover - the constraints are precomputed
+            raise NotImplementedError
+
+        @property
+        def dof(self):
+            return n
+
+        @property
+        def path_interval(self):
+            return np.array([0.0, end])
+
+    class _XBound(LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            self.dof = n
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            return None, None, None, None, None, None, xb
+
+    class _Acc(LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            self.dof = n
+            self.identical = True
+            self.set_discretization_type(DiscretizationType.Interpolation)
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            F = np.r_[np.eye(n), -np.eye(n)]
+            g = np.r_[amax, amax]
+            return canlinear_colloc_to_interpolate(ps, pss, np.zeros_like(ps), F, g, None, None, gridpoints, identical=True)
+
+    sd = None
+    try:
+        inst = TOPPRA([_XBound(), _Acc()], _Path(), gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+        sd = inst.compute_parameterization(0.0, 0.0)[1]
+    except Exception:  # noqa: BLE001 - fall back to one call per run below
+        sd = None
+    if sd is None or np.any(~np.isfinite(sd)):
+        return [solve(None, b, amax) for b in bnds]
+    sd = np.maximum(np.asarray(sd, dtype=np.float64), 0.0)
+    out = []
+    for r, b in enumerate(bnds):
+        v = sd[st[r] : st[r + 1]] / Ts[r]
+        v[0] = 0.0
+        v[-1] = 0.0
+        out.append(profile_from_sd(b.s, v))
+    if any(not p.ok for p in out):
+        return [p if p.ok else solve(None, b, amax) for p, b in zip(out, bnds)]
+    return out
