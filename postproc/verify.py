@@ -29,6 +29,7 @@ from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNR
 
 TWO_PI = 2.0 * math.pi
 FLAG_VERIFY = 1 << 8
+CHUNK_POINTS = 65536  # targets solved at once
 
 
 @dataclass(frozen=True)
@@ -89,13 +90,14 @@ def verify(
     joint = tp.is_joint
     q[joint] = tp.joint_target[joint][:, : robot.n_axes]
     cart = np.flatnonzero(~joint)
-    if cart.size:
-        sol = robot.ik(tp.flange2robot[cart])  # (M, B, n)
-        ptp_sel = ~tp.continuous[cart]
-        if cart[0] == 0:
-            ptp_sel[0] = True
+    ptp_all = ~tp.continuous
+    ptp_all[0] = True
+    for lo in range(0, cart.size, CHUNK_POINTS):  # bounded work arrays on long programs
+        part = cart[lo : lo + CHUNK_POINTS]
+        sol = robot.ik(tp.flange2robot[part])  # (M, B, n)
+        ptp_sel = ptp_all[part]
         # PTP: S and T as written select the solution (the controller's rule)
-        ptp_idx = cart[ptp_sel]
+        ptp_idx = part[ptp_sel]
         if ptp_idx.size:
             S = np.where(tp.status[ptp_idx] >= 0, tp.status[ptp_idx], -1)
             T = np.where(tp.turn[ptp_idx] >= 0, tp.turn[ptp_idx], -1)
@@ -110,10 +112,9 @@ def verify(
             q[ptp_idx] = chosen
         # continuous: the solution nearest to the previous point's joints (sequential only
         # across NaN gaps; vectorized by comparing with the expected previous joints)
-        cont_idx = cart[~ptp_sel]
+        cont_idx = part[~ptp_sel]
         if cont_idx.size:
-            prev = expected_joints[cont_idx - 1]
-            q[cont_idx] = _nearest(sol[~ptp_sel], prev)
+            q[cont_idx] = _nearest(sol[~ptp_sel], expected_joints[cont_idx - 1])
     # turns: compare modulo nothing for PTP with T (T fixes the sign), continuous ones follow
     diff = np.abs(q - expected_joints)
     cont = tp.continuous & ~joint
