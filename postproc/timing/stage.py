@@ -443,10 +443,27 @@ def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_
                 knots_count=int(knots.size), dense_count=int(u.size), fallback_lines=fallback_lines)
 
 
+PREPARE_CHUNK = 100_000  # points of the runs prepared together (bounded work arrays, cache-sized)
+
+
 def _prepare_runs(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv) -> list[_Run]:
     """:func:`_prepare_run` of many runs at once (one densification, one Jacobian, one
-    decimation and one spline solve per tool): the runs' points are laid end to end, the
-    first point of each run joining nothing (its motion belongs to the segment before)."""
+    decimation and one spline solve per tool and per chunk of about ``PREPARE_CHUNK``
+    points): the runs' points are laid end to end, the first point of each run joining
+    nothing (its motion belongs to the segment before)."""
+    out: list[_Run] = []
+    i = 0
+    while i < len(ab):
+        j, pts = i, 0
+        while j < len(ab) and (j == i or pts + ab[j][1] - ab[j][0] + 1 <= PREPARE_CHUNK):
+            pts += ab[j][1] - ab[j][0] + 1
+            j += 1
+        out += _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab[i:j], tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv)
+        i = j
+    return out
+
+
+def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv) -> list[_Run]:
     R = len(ab)
     out: list[_Run | None] = [None] * R
     n = Q.shape[1]
@@ -553,7 +570,8 @@ def _solve_runs(robot, runs: list[_Run], vplan, aplan, rounds: int = 2, factor: 
 
     todo = list(runs)
     if analytic is not None and factor == 1 and todo:
-        bnds = bounds_of(todo, [r.grid for r in todo])
+        # the test on a grid of the knots (at least 10 intervals): the standard grid only for toppra
+        bnds = bounds_of(todo, [make_grid(r.knots, 1, 10) for r in todo])
         rest = []
         for r, b in zip(todo, bnds):
             prof = toppra_adapter.constant_profile(b, aplan, spread=analytic)

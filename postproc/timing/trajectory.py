@@ -65,9 +65,7 @@ class CPSegment:
     def evaluate(self, tau: np.ndarray):
         """q, q̇, q̈ (m, n) and the global point index of the motion (m,) at local times ``tau``."""
         s, sd, sdd = self.path_state(tau)
-        q = self.spline(s)
-        q1 = self.spline(s, 1)
-        q2 = self.spline(s, 2)
+        q, q1, q2 = self.spline.derivatives(s)
         qd = q1 * sd[:, None]
         qdd = q1 * sdd[:, None] + q2 * (sd * sd)[:, None]
         end = tau >= self.duration

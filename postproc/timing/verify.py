@@ -2,9 +2,14 @@
 
 Every sample's joint velocities and accelerations are compared with the robot's limits
 (scaled by the override, without the planning margin) and, on CP motions, the TCP speed
-with the programmed ``$VEL.CP`` of the motion. Quantities are exact at the samples (the
-spline's derivatives, ruckig's polynomials and the Jacobian), not finite differences;
-the peak jerk is the finite difference of q̈ between neighbouring samples.
+with the programmed ``$VEL.CP`` of the motion. Joint quantities are exact at the samples
+(the spline's derivatives and ruckig's polynomials), not finite differences. The TCP speed
+of a CP run is ‖p′(s)‖·ṡ with p(s) a cubic spline of the TCP position through its exact
+position (FK) at 8 points per knot interval of the joint spline: its derivative agrees
+with the Jacobian's J·q′ to about 1e-6 (tests), at a tenth of the cost per sample (a 1 mm
+step program at 0.1 m/s runs for hours: millions of samples). The peak jerk is the finite
+difference of q̈ between neighbouring samples. Chunks of ``CHUNK`` samples: memory stays
+bounded whatever the program's duration.
 """
 
 from __future__ import annotations
@@ -52,7 +57,7 @@ def verify(
     dt = 1.0 / rate_hz
     hot: list[np.ndarray] = []
     hot_n = 0
-    for c in trajectory.chunks(rate_hz, chunk=chunk, tcp=False, speed=True):
+    for c in check_chunks(trajectory, rate_hz, chunk):
         m = len(c)
         count += m
         rv = np.abs(c.qd) * inv_v
@@ -86,3 +91,99 @@ def verify(
     exceed = max(0.0, top - 1.0)
     ver = Verification(float(rate_hz), count, vr, ar, float(tr), exceed, float(tolerance), bool(exceed <= tolerance), jerk, worst)
     return Findings(ver, np.concatenate(hot) if hot else np.zeros(0))
+
+
+TCP_FIT_PARTS = 8  # TCP spline points per knot interval of a CP run's joint spline
+
+
+@dataclass(frozen=True, eq=False)
+class _Rates:
+    """What the check needs of a chunk of samples (a light :class:`TrajectoryChunk`)."""
+
+    t: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tcp_speed: np.ndarray
+    point: np.ndarray
+    line: np.ndarray
+    cp: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+def tcp_splines(trajectory) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Per CP segment index: (s, coefficients) of the cubic spline of its TCP position over s,
+    through the exact TCP (FK) at ``TCP_FIT_PARTS`` points per knot interval; one FK call and
+    one banded solve per tool for all segments."""
+    from postproc.timing.path import fit_many, tcp_positions_of
+
+    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    by_tool: dict[int, list[int]] = {}
+    for k, seg in enumerate(trajectory.segments):
+        if seg.kind == "cp":
+            by_tool.setdefault(int(seg.tool_id), []).append(k)
+    f = np.arange(TCP_FIT_PARTS) / TCP_FIT_PARTS
+    for tid, ks in by_tool.items():
+        ss, qs = [], []
+        for k in ks:
+            x = trajectory.segments[k].spline.s_knots
+            sf = np.r_[(x[:-1, None] + f[None, :] * np.diff(x)[:, None]).ravel(), x[-1]]
+            ss.append(sf)
+            qs.append(trajectory.segments[k].spline(sf))
+        sizes = np.array([a.size for a in ss])
+        st = np.r_[0, np.cumsum(sizes)]
+        tt = trajectory.tools[tid] if trajectory.tools.shape[0] else np.zeros(3)
+        s_all = np.concatenate(ss)
+        p = tcp_positions_of(trajectory.robot, np.concatenate(qs), tt)
+        C = fit_many(s_all, p, st)
+        for j, k in enumerate(ks):
+            out[k] = (s_all[st[j] : st[j + 1]], C[:, st[j] : st[j + 1]])
+    return out
+
+
+def check_chunks(trajectory, rate_hz: float, chunk: int):
+    """Samples t = k / rate_hz in chunks: q̇, q̈ (exact), the TCP speed on CP samples (from
+    :func:`tcp_splines`), the point, line and CP flag of each."""
+    segs = trajectory.segments
+    n = trajectory.q_start.shape[0]
+    tcp = tcp_splines(trajectory)
+    total = trajectory.sample_count(rate_hz)
+    lines = trajectory.lines
+    for a0 in range(0, total, chunk):
+        t = np.arange(a0, min(total, a0 + chunk), dtype=np.float64) / rate_hz
+        m = t.shape[0]
+        qd = np.zeros((m, n))
+        qdd = np.zeros((m, n))
+        speed = np.full(m, np.nan)
+        point = np.zeros(m, dtype=np.int64)
+        cp = np.zeros(m, dtype=bool)
+        if segs:
+            sid = np.clip(np.searchsorted(trajectory.starts, t, side="right") - 1, 0, len(segs) - 1)
+            bounds = np.searchsorted(sid, np.arange(len(segs) + 1))
+            for k in np.unique(sid):
+                a, b = bounds[k], bounds[k + 1]
+                seg = segs[k]
+                tau = t[a:b] - seg.t0
+                if seg.kind != "cp":
+                    _, qd[a:b], qdd[a:b], point[a:b] = seg.evaluate(tau)
+                    continue
+                s, sd, sdd = seg.path_state(tau)
+                _, q1, q2 = seg.spline.derivatives(s)
+                qd[a:b] = q1 * sd[:, None]
+                qdd[a:b] = q1 * sdd[:, None] + q2 * (sd * sd)[:, None]
+                end = tau >= seg.duration
+                x, c = tcp[int(k)]
+                kk = np.clip(np.searchsorted(x, s, side="right") - 1, 0, x.size - 2)
+                d = (s - x[kk])[:, None]
+                p1 = (3.0 * c[0, kk] * d + 2.0 * c[1, kk]) * d + c[2, kk]
+                speed[a:b] = np.sqrt(np.einsum("mi,mi->m", p1, p1)) * sd
+                if end.any():
+                    qd[a:b][end] = 0.0
+                    qdd[a:b][end] = 0.0
+                    speed[a:b][end] = 0.0
+                i = np.clip(np.searchsorted(seg.point_s, s, side="left"), 1, max(seg.point_s.size - 1, 1))
+                point[a:b] = seg.point_index[np.minimum(i, seg.point_index.size - 1)]
+                cp[a:b] = True
+        line = lines[point] if lines.size else np.zeros(m, dtype=np.int64)
+        yield _Rates(t, qd, qdd, speed, point, line, cp)
