@@ -27,7 +27,7 @@ SEED_001 = "seed 001 found the A1-A3 torque ranges fall as the workpiece comes c
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("torques", help="joint torques from process forces; workpiece placement study and optimization")
     p.add_argument("program", metavar="PROGRAM", help="KRL program (.src; its .dat beside it is read too)")
-    p.add_argument("--robot", required=True, metavar="ID", help="robot id (see 'postproc robots') or a robot .toml file")
+    p.add_argument("--robot", metavar="ID", help="robot id (see 'postproc robots') or a robot .toml file (default: the cell file's)")
     p.add_argument("--forces", required=True, metavar="FORCES.csv",
                    help="force log: t (or time) s, fx, fy, fz N[, mx, my, mz N·m]; names case-insensitive")
     p.add_argument("-o", "--output", required=True, metavar="TORQUES.csv",
@@ -35,8 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tool", metavar="X,Y,Z,A,B,C", help="TCP in the flange frame (mm, deg), when the program sets none")
     p.add_argument("--base", metavar="X,Y,Z,A,B,C", help="BASE in the robot base frame (mm, deg), when the program sets none")
     p.add_argument("--config", metavar="CONFIG.DAT", help="$config.dat with TOOL_DATA[n] / BASE_DATA[n]")
+    p.add_argument("--cell", metavar="FILE",
+                   help="cell file: robot, tool, base, config and external axes (default: postproc.toml in the working directory, if any)")
     p.add_argument("--forces-frame", choices=("tool", "base", "workpiece"), default="tool",
-                   help="frame of the log: tool (TCP frame, default), base (robot base frame) or workpiece (the program's BASE)")
+                   help="frame of the log: tool (TCP frame, default), base (robot base frame; WORLD on a track) or workpiece "
+                        "(the program's BASE, turning with the turntables)")
     p.add_argument("--moments-at", choices=("tcp", "flange"), default="tcp",
                    help="point the log's moments are taken about (default tcp)")
     p.add_argument("--align", choices=("time", "fraction"), default="time",
@@ -345,8 +348,17 @@ def run(args: argparse.Namespace) -> int:
     placements = parse_placements(args.placements) if args.placements else []
     bounds = parse_bounds(args.optimize) if args.optimize else None
     outputs = _outputs(args)
+    from postproc.cellfile import load_cell_file
+
+    cell = load_cell_file(args.cell)
+    robot_id = args.robot or cell.get("robot")
+    if robot_id is None:
+        raise InputError("no robot: give --robot ID or a cell file with robot = \"...\" (see 'postproc robots')")
     log = read_force_log(args.forces, frame=args.forces_frame, moments_at=args.moments_at)
-    robot, toolpath, configuration = prepare(args.program, args.robot, tool=args.tool, base=args.base, config=args.config)
+    robot, toolpath, configuration = prepare(
+        args.program, robot_id, tool=args.tool or cell.get("tool"), base=args.base or cell.get("base"),
+        config=args.config or cell.get("config"), external_axes=cell.get("external_axes", ()),
+    )
     weights = parse_weights(args.weights, robot.n_axes)
     errors = [p for p in configuration.problems if p.error]
     if errors:

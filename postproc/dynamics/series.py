@@ -21,6 +21,7 @@ from postproc.dynamics.wrench import (
 )
 from postproc.errors import InputError
 from postproc.kinematics import pose_from_xyzabc
+from postproc.kinematics.frames import invert_transforms
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,20 +70,42 @@ def base_transforms(toolpath) -> np.ndarray:
 
 
 def wrench_in_base(log: ForceLog, kept: np.ndarray, flange: np.ndarray, tool2flange: np.ndarray,
-                   base2robot: np.ndarray) -> np.ndarray:
+                   base2robot: np.ndarray, world2robot: np.ndarray | None = None) -> np.ndarray:
     """The kept samples' wrenches (K, 6) in the robot base frame, moments about the TCP.
 
     ``flange`` (K, 4, 4) flange2base, ``tool2flange`` (K, 4, 4), ``base2robot`` (K, 4, 4) the
-    workpiece BASE of each sample's point (used for ``frame == "workpiece"``)."""
+    workpiece BASE of each sample's point in robot coordinates (used for ``frame ==
+    "workpiece"``; with external axes ROBROOT(E)⁻¹ · TABLES(E) · BASE), ``world2robot`` (K, 4, 4)
+    ROBROOT(E)⁻¹ of each sample on a track (``frame == "base"`` is then WORLD; None: the robot
+    base is WORLD)."""
     w = log.wrench[kept]
     tcp = flange @ tool2flange
     if log.frame == "tool":
         w = rotate_wrench(tcp[:, :3, :3], w)
     elif log.frame == "workpiece":
         w = rotate_wrench(base2robot[:, :3, :3], w)
+    elif log.frame == "base" and world2robot is not None:
+        w = rotate_wrench(world2robot[:, :3, :3], w)
     if log.moments_at == "flange":
         w = move_wrench(w, flange[:, :3, 3], tcp[:, :3, 3])
     return w
+
+
+def external_at_samples(toolpath, time_s: np.ndarray, point: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """E1..E6 (K, 6) of the samples at program times ``t`` on the motions into ``point``: the
+    targets' E values interpolated over the motion by time (E is constant where the program
+    holds it; a missing value is taken from the other end of the motion, else 0)."""
+    e = np.asarray(toolpath.external, dtype=np.float64)
+    time_s = np.asarray(time_s, dtype=np.float64)
+    prev = np.maximum(point - 1, 0)
+    e0, e1 = e[prev], e[point]
+    e0 = np.where(np.isnan(e0), e1, e0)
+    e1 = np.where(np.isnan(e1), e0, e1)
+    t0, t1 = time_s[prev], time_s[point]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(t1 - t0 > 1e-12, (t - t0) / np.where(t1 - t0 > 1e-12, t1 - t0, 1.0), 1.0)
+    u = np.clip(np.nan_to_num(u, nan=1.0), 0.0, 1.0)
+    return np.nan_to_num(e0 + u[:, None] * (e1 - e0), nan=0.0)
 
 
 def tcp_jacobians(robot, q: np.ndarray, tool_ids: np.ndarray, tools: np.ndarray) -> np.ndarray:
@@ -119,7 +142,18 @@ def torque_series(robot, toolpath, timing, log: ForceLog, mode: str = "time", of
     base_id = toolpath.base_id[point]
     flange = robot.fk(ch.q)
     t2f = tools[tool_id]
-    w = wrench_in_base(log, al.kept, flange, t2f, bases[base_id])
+    base2robot = bases[base_id]
+    world2robot = None
+    axes = getattr(toolpath, "external_axes", ())
+    if axes:
+        # the robot rides on the track and the workpiece turns on the tables: per sample, the
+        # log's fixed frames in robot coordinates; q already is in robot coordinates (ROBROOT(E))
+        from postproc.external import robroot, tables
+
+        e = external_at_samples(toolpath, timing.time_s, point, al.t)
+        world2robot = invert_transforms(robroot(axes, e))
+        base2robot = world2robot @ tables(axes, e) @ base2robot
+    w = wrench_in_base(log, al.kept, flange, t2f, base2robot, world2robot)
     J = tcp_jacobians(robot, ch.q, tool_id, tools)
     tau = joint_torques(J, w)
     return TorqueSeries(al.t, point, line, cp, ch.q, flange, t2f, w, tau, al, log)
