@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from postproc.configure import Configuration, Problem
-from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc
+from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, rotation_from_abc
 from postproc.toolpath import (
     FLAG_ELBOW,
     FLAG_FLIP,
@@ -94,6 +94,22 @@ def _samples(toolpath: Toolpath, settings: CheckSettings) -> tuple[np.ndarray, n
         cont[0] = False
     cart = ~toolpath.is_joint
     seg = np.flatnonzero(cont & cart & np.r_[False, cart[:-1]])
+    if seg.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4)), np.zeros(0)
+    # most CAM motions are shorter than one sample step: a cheap bound (chord length, and the
+    # rotation angle from the trace) keeps only the motions that may need samples
+    p_a, p_b = toolpath.target[seg - 1, :3], toolpath.target[seg, :3]
+    need = np.linalg.norm(p_b - p_a, axis=1) > settings.sample_mm * (1 - 1e-9)
+    need |= np.isfinite(toolpath.aux[seg, 0])
+    if toolpath.arc is not None:
+        need |= np.isfinite(toolpath.arc[seg, 6])
+    turning = ~need & (toolpath.ori_type[seg] != ORI_TYPES.index("CONSTANT"))
+    if turning.any():
+        k = seg[turning]
+        Ra, Rb = rotation_from_abc(np.radians(toolpath.target[k - 1, 3:])), rotation_from_abc(np.radians(toolpath.target[k, 3:]))
+        cos = np.clip((np.einsum("nij,nij->n", Ra, Rb) - 1.0) / 2.0, -1.0, 1.0)
+        need[turning] = np.degrees(np.arccos(cos)) > settings.sample_deg * (1 - 1e-6)
+    seg = seg[need]
     if seg.size == 0:
         return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4)), np.zeros(0)
     T0 = pose_from_xyzabc(toolpath.target[seg - 1])

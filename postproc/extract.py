@@ -130,25 +130,25 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
         n = 0
         cols = {k: np.zeros((0,) + shape, dtype=dt) for k, (shape, dt) in _COLUMNS.items()}
     else:
-        cols = {k: np.concatenate([c[k] for c in chunks]) for k in _COLUMNS}
+        # column by column, each chunk's copy dropped at once: the peak is one column, not the table
+        cols = {}
+        for k in _COLUMNS:
+            parts = [c.pop(k) for c in chunks]
+            cols[k] = parts[0] if len(parts) == 1 else np.concatenate(parts)
+            del parts
         n = len(cols["line"])
-    tool_T = np.stack([pose_from_xyzabc(f.as_array()) for f in tools]) if tools else np.zeros((0, 4, 4))
-    base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
-    flange = np.full((n, 4, 4), np.nan)
+    del chunks
+    flange = _flange_poses(cols, tools, bases, robot)
     cart = np.isnan(cols["joint_target"][:, 0])
-    if n:
-        if cart.any():
-            target_T = pose_from_xyzabc(cols["target"][cart])
-            flange[cart] = base_T[cols["base_id"][cart]] @ target_T @ invert_transforms(tool_T[cols["tool_id"][cart]])
-        if (~cart).any():
-            flange[~cart] = robot.fk(cols["joint_target"][~cart])
     if cell.external_axes and n:
         from postproc import external
 
         for line, message in external.check_values(cell.external_axes, cols["external"], cols["line"], cart):
             raise InputError(message, ErrorSpan(src.path, line, 1, line_text(src.text, line)))
-        if cart.any():
-            flange[cart] = external.place(cell.external_axes, flange[cart], cols["external"][cart])
+        for lo in range(0, n, CHUNK_POINTS):
+            idx = lo + np.flatnonzero(cart[lo : lo + CHUNK_POINTS])
+            if idx.size:
+                flange[idx] = external.place(cell.external_axes, flange[idx], cols["external"][idx])
     return Toolpath(
         line=cols["line"],
         kind=cols["kind"],
@@ -173,6 +173,39 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
         external_axes=tuple(cell.external_axes),
         arc=cols["arc"],
     )
+
+
+CHUNK_POINTS = 65536  # poses computed at once (bounded temporaries)
+
+
+def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[Frame], robot) -> np.ndarray:
+    """flange2robot (N, 4, 4) mm: ``BASE · target · TOOL⁻¹`` for Cartesian targets, FK for
+    joint targets; in chunks, one matrix product per (BASE, TOOL) pair in each."""
+    n = len(cols["line"])
+    flange = np.full((n, 4, 4), np.nan)
+    if n == 0:
+        return flange
+    tool_inv = invert_transforms(np.stack([pose_from_xyzabc(f.as_array()) for f in tools])) if tools else np.zeros((0, 4, 4))
+    base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
+    joint = ~np.isnan(cols["joint_target"][:, 0])
+    n_tools = max(len(tools), 1)
+    for lo in range(0, n, CHUNK_POINTS):
+        hi = min(lo + CHUNK_POINTS, n)
+        idx = lo + np.flatnonzero(~joint[lo:hi])
+        if idx.size:
+            target_T = pose_from_xyzabc(cols["target"][idx])
+            pair = cols["base_id"][idx] * n_tools + cols["tool_id"][idx]
+            first = int(pair[0])
+            if (pair == first).all():
+                flange[idx] = base_T[first // n_tools] @ target_T @ tool_inv[first % n_tools]
+            else:
+                for p in np.unique(pair).tolist():
+                    sel = pair == p
+                    flange[idx[sel]] = base_T[p // n_tools] @ target_T[sel] @ tool_inv[p % n_tools]
+        idx = lo + np.flatnonzero(joint[lo:hi])
+        if idx.size:
+            flange[idx] = robot.fk(cols["joint_target"][idx])
+    return flange
 
 
 _COLUMNS = {
