@@ -471,7 +471,7 @@ def _circular_angle(src: Program, st: Motion, start: np.ndarray, aux: np.ndarray
     end point, from the start, in the direction of the auxiliary point (negative CA: the other
     way); the programmed end point only fixes the circle and the end orientation. Returns the
     actual end (position on the circle, programmed orientation) and an auxiliary point at CA/2."""
-    from postproc.check import _circle
+    from postproc.sampling import _circle
 
     ca = st.circ_angle
     if not isinstance(ca, (int, float)) or isinstance(ca, bool) or not math.isfinite(float(ca)):
