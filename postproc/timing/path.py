@@ -29,7 +29,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 from scipy.linalg import solve_banded
 
 #: mm per radian in the chord-length parameter (joint motion counts where the TCP stands still)
@@ -410,21 +409,22 @@ def decimate_many(
     (``u`` restarts at 0 in every block, each block at least 2 points). Every round works on
     the runs not yet settled, all in the same vectorized operations (one banded spline solve).
 
-    ``extra``: (values (M, e), tolerances (e,)) further path coordinates (external axes) that
-    are fitted with the joints and must stay within their own tolerance.
+    ``extra``: (values (M, e), tolerances (e,)[, chord weights (e,)]) further path coordinates
+    (external axes) fitted with the joints, within their own tolerance, part of the arc length.
 
     Returns ``keep`` (M,) bool, knot values (M, n[+e]) (valid where kept), the re-parameterized
     ``u`` (M,), and per run the largest error ratio, the speed deviation and the rounds."""
-    M, n = q.shape
+    n = q.shape[1]
     R = starts.size - 1
     sizes = np.diff(starts)
     first, last = starts[:-1], starts[1:] - 1
     rid = np.repeat(np.arange(R), sizes)
     if extra is not None:
-        ev, etol = extra
+        ev, etol = extra[0], extra[1]
+        ew = extra[2] if len(extra) > 2 else np.ones(ev.shape[1])
         qa = np.c_[q, ev]
     else:
-        etol = np.zeros(0)
+        etol = ew = np.zeros(0)
         qa = q
     keep = mandatory.copy()
     keep[first] = True
@@ -491,7 +491,11 @@ def decimate_many(
             ks[cand[firstc]] = True
             bad_run[np.unique(np.searchsorted(st, cand[firstc], side="right") - 1)] = True
         # runs within tolerance: is the parameter the spline's arc length?
-        speed = np.sqrt(np.einsum("mi,mi->m", eta[:, :3], eta[:, :3]) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", d[:, :n], d[:, :n]))
+        sq = np.einsum("mi,mi->m", eta[:, :3], eta[:, :3]) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", d[:, :n], d[:, :n])
+        if etol.size:
+            de = d[:, n:] * ew
+            sq = sq + np.einsum("mi,mi->m", de, de)
+        speed = np.sqrt(sq)
         dev = np.maximum.reduceat(np.abs(speed - 1.0), st[:-1])
         ok = ~bad_run
         dev_r[runs[ok]] = dev[ok]

@@ -114,6 +114,11 @@ def time_parameterize(
     corner_deg: float | None = 45.0,
     batch: bool = True,
     analytic_spread: float | None = 1.002,
+    external=None,
+    external_vmax=None,
+    external_amax=None,
+    external_rotary=None,
+    external_names=None,
 ) -> TimingResult:
     """Time-parameterize a configured path.
 
@@ -138,6 +143,13 @@ def time_parameterize(
       interval split in ``grid_per_knot``, no interval longer than 1/``min_intervals``), refined
       where the discretization costs time; ``grid_factor`` > 1 splits the final grid once more
       (the accuracy reference of the benchmark and tests).
+    - ``external`` (N, e): external axes moving with the path (E values, mm for a linear axis,
+      deg for a rotary one, ``external_rotary`` (e,) bool), linear in the motion between
+      targets (NaN: the value before, else after); ``external_vmax``, ``external_amax`` (e,)
+      their limits (units/s, units/s², the $VEL_EXTAX / $ACC_EXTAX share applied by the
+      caller). They are path coordinates of every CP run (velocity and acceleration bounds in
+      toppra) and further axes of every PTP move (ruckig, jerk: the robot's least jerk/accel
+      ratio times the acceleration); verified at 1 kHz with the joints. ``external_names``: for messages.
     - ``batch``: prepare and solve all CP runs together (one decimation, one TOPPRA problem per
       refinement round); False: one run at a time (the reference of the tests).
     - ``analytic_spread``: runs whose first-order bound varies by at most this ratio (x = ṡ²)
@@ -165,6 +177,11 @@ def time_parameterize(
     vmax = robot.vmax_rad * vel_scale
     amax = robot.amax_rad * acc_scale
     jmax = robot.jmax_rad * acc_scale
+    E, ev, ea, ej, e_tol, e_w, e_names = _external(external, external_vmax, external_amax, external_rotary, external_names, N,
+                                                   float(np.min(robot.jmax_rad / robot.amax_rad)), tolerance_mm, tolerance_deg)
+    ne = E.shape[1]
+    vall = np.r_[vmax, ev]
+    aall = np.r_[amax, ea]
     empty_v = Verification(verify_rate_hz, 0, np.zeros(n), np.zeros(n), 0.0, 0.0, verify_tolerance, True, np.zeros(n), Worst())
 
     def failed(msg: str) -> TimingResult:
@@ -214,9 +231,10 @@ def time_parameterize(
             segs.append(("cp", k - 1, run_of_start[k]))
 
     tol_rad = math.radians(tolerance_deg)
-    vplan = vmax * (1.0 - margin)
-    aplan = amax * (1.0 - margin)
-    planner = PTPPlanner(vmax, amax, jmax)
+    vplan = vall * (1.0 - margin)
+    aplan = aall * (1.0 - margin)
+    planner = PTPPlanner(vall, aall, np.r_[jmax, ej])
+    X = np.c_[Q, E]  # every planned axis
     segments: list = []
     runs: dict[int, _Run] = {}
     achievable = np.full(N, np.nan)
@@ -227,12 +245,13 @@ def time_parameterize(
     clock["prepare"] += _time.perf_counter() - t_start
     cp_ab = [(seg[1], seg[2]) for seg in segs if seg[0] == "cp"]
     t0 = _time.perf_counter()
+    ext = (E, e_tol, e_w) if ne else None
     if batch:
         prepared = _prepare_runs(robot, Q, P, V, cart, aux, tool_group, cp_ab, tools, tolerance_mm, tol_rad, tcp_margin,
-                                 grid_per_knot, min_intervals)
+                                 grid_per_knot, min_intervals, ext)
     else:
-        prepared = [_prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tolerance_mm, tol_rad, tcp_margin,
-                                 grid_per_knot, min_intervals) for a, b in cp_ab]
+        prepared = [r for ab in cp_ab for r in _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, [ab], tools, tolerance_mm,
+                                                               tol_rad, tcp_margin, grid_per_knot, min_intervals, ext)]
     clock["prepare"] += _time.perf_counter() - t0
     for run in prepared:
         knots_total += run.knots_count
@@ -256,26 +275,26 @@ def time_parameterize(
         if seg[0] == "ptp":
             t0 = _time.perf_counter()
             k = seg[1]
-            plan = planner.plan(Q[k - 1], Q[k])
+            plan = planner.plan(X[k - 1], X[k])
             clock["ruckig"] += _time.perf_counter() - t0
             if not plan.ok:
                 return failed(f"line {int(L[k])}: PTP move cannot be planned: {plan.message}")
-            segments.append(PTPSegment(0.0, plan, Q[k - 1].copy(), Q[k].copy(), k, int(tool_group[k])))
+            segments.append(PTPSegment(0.0, plan, Q[k - 1].copy(), Q[k].copy(), k, int(tool_group[k]), e1=E[k].copy() if ne else None))
             continue
         run = next(it)
         a, b = run.first, run.last
         if run.spline is None:  # the run does not move
-            zero = planner.plan(Q[a], Q[a])
-            segments.append(PTPSegment(0.0, zero, Q[a].copy(), Q[a].copy(), b, run.tool_id))
+            zero = planner.plan(X[a], X[a])
+            segments.append(PTPSegment(0.0, zero, Q[a].copy(), Q[a].copy(), b, run.tool_id, e1=E[a].copy() if ne else None))
             continue
         runs[len(segments)] = run
         segments.append(_segment(run))
 
     # verify, re-plan runs with samples over half the tolerance, verify again
     replans = 0
-    traj = Trajectory(robot, relay(segments), tools, L, Q[0])
+    traj = Trajectory(robot, relay(segments), tools, L, Q[0], ne)
     t0 = _time.perf_counter()
-    found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
+    found = verifymod.verify(traj, vall, aall, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
     clock["verify"] += _time.perf_counter() - t0
     for _ in range(max_replans):
         if found.hot_times.size == 0:
@@ -303,9 +322,9 @@ def time_parameterize(
             replans += 1
         if not touched:
             break
-        traj = Trajectory(robot, relay(segments), tools, L, Q[0])
+        traj = Trajectory(robot, relay(segments), tools, L, Q[0], ne)
         t1 = _time.perf_counter()
-        found = verifymod.verify(traj, vmax, amax, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
+        found = verifymod.verify(traj, vall, aall, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
         clock["verify"] += _time.perf_counter() - t1
     ver = found.verification
     for run in runs.values():  # on the final grids
@@ -325,7 +344,7 @@ def time_parameterize(
     times = np.maximum.accumulate(times)  # points of a run that does not move: the time of the one before
     for k, run in runs.items():
         seg = traj.segments[k]
-        q1 = run.spline(run.point_s, 1)
+        q1 = run.spline(run.point_s, 1)[:, :n]
         p1 = np.linalg.norm(np.einsum("mij,mj->mi", run.J_points[:, :3, :], q1), axis=1)
         prof_v[run.first : run.last + 1] = p1 * seg.speed_at(run.point_s) / 1000.0
     limited_lines = tuple(sorted(set(L[limited].tolist())))
@@ -335,7 +354,7 @@ def time_parameterize(
     if not ver.passed:
         w = ver.worst
         what = {"joint_velocity": "joint velocity", "joint_acceleration": "joint acceleration", "tcp_speed": "TCP speed"}.get(w.quantity, w.quantity)
-        axis = f" {robot.joint_names[w.axis]}" if w.axis >= 0 else ""
+        axis = f" {(tuple(robot.joint_names) + e_names)[w.axis]}" if w.axis >= 0 else ""
         status, msg = TimingStatus.FAILED, (
             f"verification at {ver.rate_hz:g} Hz: {what}{axis} at {w.ratio * 100:.2f} % of its limit "
             f"(t = {w.time_s:.3f} s, line {w.line}); allowed {100 * (1 + ver.tolerance):.1f} %"
@@ -394,59 +413,10 @@ def _ranges(lines: tuple[int, ...], limit: int = 8) -> str:
     return ", ".join(out[:limit]) + (", …" if len(out) > limit else "")
 
 
-def _prepare_run(robot, Q, P, V, cart, aux, toolv, tool_group, a, b, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv) -> _Run:
-    """Densify, decimate and spline the run of points a..b (motions a+1..b)."""
-    tid = int(tool_group[a + 1])
-    t = tools[tid]
-    q = Q[a : b + 1]
-    p = P[a : b + 1].copy()
-    p[0] = pathmod.tcp_positions_of(robot, q[:1], t)[0]  # the start with this run's tool
-    dense = pathmod.densify(robot, q, p, t, cart[a : b + 1], aux[a : b + 1], tol_mm, tol_rad)
-    u = pathmod.chord_parameter(dense.q, dense.p)
-    m = b - a + 1
-    pos_orig = np.flatnonzero(dense.original)
-    fallback_lines = tuple(int(x) for x in (a + dense.fallback))  # global point indices
-    total = float(u[-1])
-    n = Q.shape[1]
-    if not total > 1e-9:
-        return _Run(a, b, tid, t, None, np.zeros(1), np.zeros(0), np.zeros(m), np.zeros((m, 6, n)), q, np.zeros(1),
-                    dense_count=int(u.size), fallback_lines=fallback_lines)
-    uniq = np.r_[True, np.diff(u) > 1e-9 * max(total, 1.0)]
-    uidx = np.flatnonzero(uniq)
-    ui_of = np.cumsum(uniq) - 1  # dense index -> unique index
-    qu, uu = dense.q[uidx], u[uidx]
-    J = robot.jacobian(qu, pathmod.tool_transform(t))
-    # mandatory knots: original points where the programmed speed changes, ends of fallback motions
-    v_run = V[a : b + 1]
-    must_d = np.zeros(u.size, bool)
-    change = np.flatnonzero(v_run[1:-1] != v_run[2:]) + 1  # run-local j with v_j != v_{j+1}
-    must_d[pos_orig[change]] = True
-    if dense.fallback.size:
-        must_d[pos_orig[dense.fallback]] = True
-        must_d[pos_orig[dense.fallback - 1]] = True
-    must = np.zeros(uidx.size, bool)
-    must[ui_of[np.flatnonzero(must_d)]] = True
-    dec = pathmod.decimate(uu, qu, J, tol_mm, tol_rad, must)
-    keep = dec.keep
-    # the decimation re-parameterized the unique points by arc length: carry it to all points
-    u = dec.u[ui_of]
-    uu = dec.u
-    total = float(uu[-1])
-    knots = uu[keep] / total
-    spline = pathmod.JointSpline(knots, dec.q_knots)
-    # speed of every knot interval: that of the motion owning its right-end point
-    owner_u = dense.owner[uidx]  # run-local point index owning each unique point
-    knot_cap = V[a + owner_u[keep[1:]]] * 1000.0 * (1.0 - tcp_margin)
-    point_s = u[pos_orig] / total
-    grid = make_grid(knots, per_knot, min_iv)
-    return _Run(a, b, tid, t, spline, knots, knot_cap, point_s, J[ui_of[pos_orig]], q, grid,
-                knots_count=int(knots.size), dense_count=int(u.size), fallback_lines=fallback_lines)
-
-
 PREPARE_CHUNK = 100_000  # points of the runs prepared together (bounded work arrays, cache-sized)
 
 
-def _prepare_runs(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv) -> list[_Run]:
+def _prepare_runs(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv, ext=None) -> list[_Run]:
     """:func:`_prepare_run` of many runs at once (one densification, one Jacobian, one
     decimation and one spline solve per tool and per chunk of about ``PREPARE_CHUNK``
     points): the runs' points are laid end to end, the first point of each run joining
@@ -458,12 +428,14 @@ def _prepare_runs(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_
         while j < len(ab) and (j == i or pts + ab[j][1] - ab[j][0] + 1 <= PREPARE_CHUNK):
             pts += ab[j][1] - ab[j][0] + 1
             j += 1
-        out += _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab[i:j], tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv)
+        out += _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab[i:j], tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv, ext)
         i = j
     return out
 
 
-def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv) -> list[_Run]:
+def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv, ext=None) -> list[_Run]:
+    """Runs ``ab`` (first, last point) prepared together; ``ext`` (E (N, e), tolerances (e,),
+    chord weights (e,)): external axes, linear in each motion, fitted as further columns."""
     R = len(ab)
     out: list[_Run | None] = [None] * R
     n = Q.shape[1]
@@ -489,6 +461,20 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         dq = np.diff(dense.q, axis=0)
         step = np.sqrt(np.einsum("mi,mi->m", dp, dp) + pathmod.JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", dq, dq))
         step[own[1:] != own[:-1]] = 0.0
+        ed = None
+        if ext is not None:  # E linear in each motion (in the robot's chord fraction), part of the chord metric
+            Eg = ext[0][gidx]
+            ur = np.r_[0.0, np.cumsum(step)]
+            j = dense.owner
+            prev = pos_orig[np.maximum(j - 1, 0)]
+            span = ur[pos_orig[j]] - ur[prev]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                frac = np.where(span > 0, (ur - ur[prev]) / np.where(span > 0, span, 1.0), 1.0)
+            frac[pos_orig] = 1.0
+            ed = Eg[np.maximum(j - 1, 0)] + frac[:, None] * (Eg[j] - Eg[np.maximum(j - 1, 0)])
+            de = np.diff(ed, axis=0) * ext[2]
+            de[own[1:] != own[:-1]] = 0.0
+            step = np.sqrt(step * step + np.einsum("mi,mi->m", de, de))
         u = np.r_[0.0, np.cumsum(step)]
         u -= np.repeat(u[dfirst], np.diff(np.r_[dfirst, u.size]))
         total = u[dlast]
@@ -525,7 +511,8 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         must[ui_of[np.flatnonzero(must_d & mv)]] = True
         mr = np.flatnonzero(moving)
         ust = np.r_[0, np.cumsum(np.bincount(ru, minlength=rr.size)[mr])]
-        keep, values, u2, _, _, _ = pathmod.decimate_many(uu, qu, J, tol_mm, tol_rad, must, ust)
+        extra = None if ed is None else (ed[uidx], ext[1], ext[2])
+        keep, values, u2, _, _, _ = pathmod.decimate_many(uu, qu, J, tol_mm, tol_rad, must, ust, extra=extra)
         tot = u2[ust[1:] - 1]
         kidx = np.flatnonzero(keep)
         krun = np.searchsorted(ust, kidx, side="right") - 1
@@ -650,7 +637,7 @@ def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 2, factor: int = 1)
     if rounds:
         run.grid = _rest_refined(robot, run, vplan, aplan)
     for r in range(rounds + 1):
-        run.bounds = toppra_adapter.bounds(robot, run.spline, run.grid, run.tool_t, vplan, aplan, run.cap_at)
+        run.bounds = _bounds(robot, run, run.grid, vplan, aplan)
         run.profile = toppra_adapter.solve(run.spline, run.bounds, aplan)
         if not run.profile.ok:
             return run.profile.message
@@ -679,11 +666,51 @@ def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 2, factor: int = 1)
         g = run.grid
         f = np.arange(1, factor) / factor
         run.grid = np.unique(np.r_[g, (g[:-1, None] + f[None, :] * np.diff(g)[:, None]).ravel()])
-        run.bounds = toppra_adapter.bounds(robot, run.spline, run.grid, run.tool_t, vplan, aplan, run.cap_at)
+        run.bounds = _bounds(robot, run, run.grid, vplan, aplan)
         run.profile = toppra_adapter.solve(run.spline, run.bounds, aplan)
         if not run.profile.ok:
             return run.profile.message
     return ""
+
+
+def _bounds(robot, run: _Run, grid, vplan, aplan, interior: int = 3) -> toppra_adapter.Bounds:
+    return toppra_adapter.bounds_many(robot, [(run.spline, grid, run.knots, run.knot_cap)], run.tool_t, vplan, aplan, interior)[0]
+
+
+def _external(E, vmax, amax, rotary, names, N, jerk_ratio, tol_mm, tol_deg):
+    """External axes: values (N, e) with NaN filled (the value before, else after), limits,
+    jerk limits, decimation tolerances and chord weights (mm per unit), names."""
+    if E is None:
+        z = np.zeros(0)
+        return np.zeros((N, 0)), z, z, z, z, z, ()
+    E = np.asarray(E, dtype=np.float64)
+    if E.ndim != 2 or E.shape[0] != N:
+        raise InputError(f"timing: external must have shape ({N}, e), got {E.shape}")
+    e = E.shape[1]
+    E = E.copy()
+    for k in range(e):
+        col = E[:, k]
+        ok = np.isfinite(col)
+        if not ok.any():
+            col[:] = 0.0
+            continue
+        idx = np.where(ok, np.arange(N), -1)
+        idx = np.maximum.accumulate(idx)
+        first = int(np.argmax(ok))
+        idx[idx < 0] = first
+        E[:, k] = col[idx]
+    v = _arr(vmax, (e,), "external_vmax") if vmax is not None else np.full(e, np.inf)
+    a = _arr(amax, (e,), "external_amax") if amax is not None else np.full(e, np.inf)
+    if not (np.all(v > 0) and np.all(a > 0)):
+        raise InputError("timing: external axis limits must be positive")
+    rot = np.zeros(e, bool) if rotary is None else _arr(rotary, (e,), "external_rotary", bool)
+    tol = np.where(rot, tol_deg, tol_mm)
+    w = np.where(rot, JOINT_LENGTH_DEG, 1.0)
+    nm = tuple(names) if names is not None else tuple(f"E{k + 1}" for k in range(e))
+    return E, v, a, a * jerk_ratio, tol, w, nm
+
+
+JOINT_LENGTH_DEG = pathmod.JOINT_LENGTH_MM * math.pi / 180.0  # chord mm per degree of a rotary external axis
 
 
 def _rest_refined(robot, run: _Run, vplan, aplan, b=None) -> np.ndarray:
@@ -693,7 +720,7 @@ def _rest_refined(robot, run: _Run, vplan, aplan, b=None) -> np.ndarray:
     g = run.grid
     ends = np.array([g[0], g[-1]])
     if b is None:
-        b = toppra_adapter.bounds(robot, run.spline, ends, run.tool_t, vplan, aplan, run.cap_at, interior=0)
+        b = _bounds(robot, run, ends, vplan, aplan, interior=0)
     x = np.minimum(b.x_first, b.x_acc)
     with np.errstate(divide="ignore"):
         sdd = np.min(np.where(np.abs(b.q1) > 0, aplan / np.where(np.abs(b.q1) > 0, np.abs(b.q1), 1.0), np.inf), axis=1)
@@ -710,7 +737,8 @@ def _rest_refined(robot, run: _Run, vplan, aplan, b=None) -> np.ndarray:
 
 def _segment(run: _Run) -> CPSegment:
     pr = run.profile
-    return CPSegment(0.0, run.spline, pr.s, pr.sd, pr.sdd, pr.t, run.point_s, np.arange(run.first, run.last + 1), run.tool_id)
+    return CPSegment(0.0, run.spline, pr.s, pr.sd, pr.sdd, pr.t, run.point_s, np.arange(run.first, run.last + 1), run.tool_id,
+                     joints=run.q_points.shape[1])
 
 
 def _achievable(run: _Run, V, tcp_margin):

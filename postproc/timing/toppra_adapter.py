@@ -133,6 +133,10 @@ def bounds(robot, spline: JointSpline, s: np.ndarray, tool_t: np.ndarray, vmax, 
 def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3) -> list[Bounds]:
     """:func:`bounds` of many runs with one tool in one vectorized pass (one Jacobian call).
 
+    The splines may carry columns beyond the robot's joints (external axes moving with the
+    path): their velocity and acceleration bounds ``vmax``, ``amax`` (n + e,) apply to them
+    like a joint's; the Jacobian (TCP speed) takes the joints only.
+
     ``items``: (spline, gridpoints s, knots, knot_cap) per run, the cap of knot interval k
     being ``knot_cap[k]`` (mm/s; the least of the two intervals at a knot, as ``_Run.cap_at``).
     Returns the per-run :class:`Bounds`; each also gets ``lo``/``hi``, the least and largest
@@ -166,11 +170,11 @@ def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3)
     k = np.clip(np.searchsorted(key_k, key, side="right") - 1, kst[rid_all], kst[rid_all + 1] - 2)
     d = (s_all - key_k[k] + 2.0 * rid_all)[:, None]
     c0, c1, c2 = C[0, k], C[1, k], C[2, k]
-    q = ((c0 * d + c1) * d + c2) * d + C[3, k]
+    nj = robot.n_axes  # the robot's joints; further columns: external axes (mm or deg)
+    q = ((c0[:, :nj] * d + c1[:, :nj]) * d + c2[:, :nj]) * d + C[3, k, :nj]
     q1_all = (3.0 * c0 * d + 2.0 * c1) * d + c2
-    n = q.shape[1]
     J = robot.jacobian(q, tool_transform(tool_t))
-    p1_all = np.linalg.norm(np.einsum("kij,kj->ki", J[:, :3, :], q1_all), axis=1)
+    p1_all = np.linalg.norm(np.einsum("kij,kj->ki", J[:, :3, :], q1_all[:, :nj]), axis=1)
     # TCP cap: the least of the two knot intervals at s (as _Run.cap_at)
     hi_k = Kn - 2
     kl = np.clip(np.searchsorted(key_k, key, side="right") - 1 - kst[rid_all], 0, hi_k[rid_all])
@@ -218,7 +222,7 @@ def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3)
     return out
 
 
-def constant_profile(bnd: Bounds, amax: np.ndarray, spread: float = 1.002, curvature: float = 0.5):
+def constant_profile(bnd: Bounds, amax: np.ndarray, spread: float = 1.002, curvature: float = 0.5, loss: float = 2e-2):
     """The rest-to-rest profile of a run whose bounds are nearly constant, in closed form, or None.
 
     Applies when the first-order bound varies by at most ``spread`` (ratio of x = ṡ²) over the
@@ -227,14 +231,17 @@ def constant_profile(bnd: Bounds, amax: np.ndarray, spread: float = 1.002, curva
     constant s̈ that every joint allows at every gridpoint of the ramp for any x ≤ x_c
     (q′_j s̈ + q″_j x within ±a_j; linear in x, so x = 0 and x = x_c are the cases), stop
     likewise: a trapezoid (or a triangle) of 3 intervals, never faster than the bounds allow
-    at the gridpoints, within ≈ (spread − 1) / 2 of toppra's cruise."""
+    at the gridpoints, within ≈ (spread − 1) / 2 of toppra's cruise. The ramps (whose constant
+    s̈ is what toppra would beat, by about the share of the acceleration the curvature takes)
+    may cost at most ``loss`` of the run's time: ramp share × curvature share ≤ ``loss``."""
     lo, hi = bnd.lo, bnd.hi
     if not (np.isfinite(lo) and lo > 0 and hi <= spread * lo):
         return None
     xc = lo
     s = bnd.s
     q1, q2 = bnd.q1, bnd.q2
-    if np.any(np.abs(q2) * xc > curvature * amax):
+    curv = float((np.abs(q2) * xc / amax).max())
+    if curv > curvature:
         return None
     aq = np.abs(q1)
     sg = np.sign(q1)
@@ -253,6 +260,8 @@ def constant_profile(bnd: Bounds, amax: np.ndarray, spread: float = 1.002, curva
     if not (np.isfinite(u_a) and np.isfinite(u_d)):
         return None
     ra, rd = xc / (2.0 * u_a), xc / (2.0 * u_d)
+    if ra + rd >= 1.0 or curv * 2.0 * (ra + rd) > loss * (2.0 * (ra + rd) + (1.0 - ra - rd)):
+        return None  # ramp time 2(ra+rd)/√xc against the cruise's (1−ra−rd)/√xc
     if ra + rd < 1.0:
         ss = np.array([0.0, ra, 1.0 - rd, 1.0])
         sd = np.array([0.0, np.sqrt(xc), np.sqrt(xc), 0.0])
@@ -404,7 +413,10 @@ def solve_many(bnds: list[Bounds], amax: np.ndarray) -> list[Profile]:
         import toppra  # noqa: F401
         from toppra.algorithm import TOPPRA
         from toppra.constraint import DiscretizationType
-        from toppra.constraint.linear_constraint import LinearConstraint, canlinear_colloc_to_interpolate
+        from toppra.constraint.linear_constraint import (
+            LinearConstraint,
+            canlinear_colloc_to_interpolate,
+        )
         from toppra.interpolator import AbstractGeometricPath
     except Exception as exc:  # noqa: BLE001  # pragma: no cover
         return [_failed(f"toppra cannot be imported: {type(exc).__name__}: {exc}")] * R

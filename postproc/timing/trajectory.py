@@ -43,6 +43,7 @@ class CPSegment:
     point_index: np.ndarray
     tool_id: int
     kind: str = "cp"
+    joints: int = 0  # robot joints among the spline's columns (0: all); the rest are external axes
 
     @property
     def duration(self) -> float:
@@ -66,6 +67,8 @@ class CPSegment:
         """q, q̇, q̈ (m, n) and the global point index of the motion (m,) at local times ``tau``."""
         s, sd, sdd = self.path_state(tau)
         q, q1, q2 = self.spline.derivatives(s)
+        if self.joints:
+            q, q1, q2 = q[:, : self.joints], q1[:, : self.joints], q2[:, : self.joints]
         qd = q1 * sd[:, None]
         qdd = q1 * sdd[:, None] + q2 * (sd * sd)[:, None]
         end = tau >= self.duration
@@ -107,14 +110,21 @@ class PTPSegment:
     point: int
     tool_id: int
     kind: str = "ptp"
+    e1: np.ndarray | None = None  # external axes planned with the joints (their end values)
 
     @property
     def duration(self) -> float:
         return float(self.plan.duration)
 
+    def rates(self, tau: np.ndarray):
+        """q, q̇, q̈ (m, n + e) of every planned axis, the external ones included."""
+        end = self.q1 if self.e1 is None else np.r_[self.q1, self.e1]
+        return ruckig_adapter.evaluate(self.plan, end, np.clip(tau, 0.0, None))
+
     def evaluate(self, tau: np.ndarray):
-        q, qd, qdd = ruckig_adapter.evaluate(self.plan, self.q1, np.clip(tau, 0.0, None))
-        return q, qd, qdd, np.full(tau.shape[0], self.point, dtype=np.int64)
+        q, qd, qdd = self.rates(tau)
+        n = self.q1.shape[0]
+        return q[:, :n], qd[:, :n], qdd[:, :n], np.full(tau.shape[0], self.point, dtype=np.int64)
 
     def scaled(self, f: float) -> PTPSegment:
         return replace(self, plan=ruckig_adapter.scaled(self.plan, f))
@@ -144,8 +154,9 @@ class Trajectory:
     """Segments laid end to end from t = 0. ``tools`` (T, 3) TCP offsets in the flange (mm),
     ``lines`` (N,) source lines of the points, ``q_start`` (n,) where the robot starts."""
 
-    def __init__(self, robot, segments, tools: np.ndarray, lines: np.ndarray, q_start: np.ndarray):
+    def __init__(self, robot, segments, tools: np.ndarray, lines: np.ndarray, q_start: np.ndarray, n_ext: int = 0):
         self.robot = robot
+        self.n_ext = int(n_ext)  # external axes planned with the joints (verified, not written)
         self.segments = tuple(segments)
         self.tools = np.asarray(tools, dtype=np.float64).reshape(-1, 3)
         self.lines = np.asarray(lines)
@@ -159,13 +170,14 @@ class Trajectory:
 
     def scaled(self, f: float) -> Trajectory:
         """Every segment ``f`` times slower (f < 1: faster, beyond the limits)."""
-        return Trajectory(self.robot, [replace(seg.scaled(f), t0=seg.t0 * f) for seg in self.segments], self.tools, self.lines, self.q_start)
+        return Trajectory(self.robot, [replace(seg.scaled(f), t0=seg.t0 * f) for seg in self.segments], self.tools, self.lines, self.q_start,
+                          self.n_ext)
 
     def replaced(self, index: int, segment) -> Trajectory:
         """A copy with segment ``index`` replaced (same start time); later segments move up or down."""
         segs = list(self.segments)
         segs[index] = segment
-        return Trajectory(self.robot, relay(segs), self.tools, self.lines, self.q_start)
+        return Trajectory(self.robot, relay(segs), self.tools, self.lines, self.q_start, self.n_ext)
 
     def evaluate(self, t: np.ndarray, xyz: bool = True, speed: bool = True) -> TrajectoryChunk:
         """Samples at sorted times ``t`` (m,); after the end the robot rests at the last point."""

@@ -39,7 +39,8 @@ def verify(
 ) -> Findings:
     """Check ``trajectory`` (a :class:`~postproc.timing.trajectory.Trajectory`) sampled at ``rate_hz``.
 
-    ``vmax``, ``amax`` (n,) the limits (rad/s, rad/s²); ``vel_cp`` (N,) m/s per point (the
+    ``vmax``, ``amax`` (n,) the limits (rad/s, rad/s²; n + e with external axes planned with
+    the joints, in their units); ``vel_cp`` (N,) m/s per point (the
     cap of the motion into it; used on CP samples only). ``refine_at``: also collect the
     times of samples whose joint ratios exceed 1 + refine_at, or whose TCP speed ratio
     exceeds 1 + ``refine_tcp_at`` (default: refine_at), for re-planning."""
@@ -130,7 +131,7 @@ def tcp_splines(trajectory) -> dict[int, tuple[np.ndarray, np.ndarray]]:
             x = trajectory.segments[k].spline.s_knots
             sf = np.r_[(x[:-1, None] + f[None, :] * np.diff(x)[:, None]).ravel(), x[-1]]
             ss.append(sf)
-            qs.append(trajectory.segments[k].spline(sf))
+            qs.append(trajectory.segments[k].spline(sf)[:, : trajectory.robot.n_axes])
         sizes = np.array([a.size for a in ss])
         st = np.r_[0, np.cumsum(sizes)]
         tt = trajectory.tools[tid] if trajectory.tools.shape[0] else np.zeros(3)
@@ -146,7 +147,7 @@ def check_chunks(trajectory, rate_hz: float, chunk: int):
     """Samples t = k / rate_hz in chunks: q̇, q̈ (exact), the TCP speed on CP samples (from
     :func:`tcp_splines`), the point, line and CP flag of each."""
     segs = trajectory.segments
-    n = trajectory.q_start.shape[0]
+    n = trajectory.q_start.shape[0] + trajectory.n_ext  # external axes are checked like joints
     tcp = tcp_splines(trajectory)
     total = trajectory.sample_count(rate_hz)
     lines = trajectory.lines
@@ -166,7 +167,9 @@ def check_chunks(trajectory, rate_hz: float, chunk: int):
                 seg = segs[k]
                 tau = t[a:b] - seg.t0
                 if seg.kind != "cp":
-                    _, qd[a:b], qdd[a:b], point[a:b] = seg.evaluate(tau)
+                    _, v, acc = seg.rates(tau)
+                    qd[a:b, : v.shape[1]], qdd[a:b, : v.shape[1]] = v, acc
+                    point[a:b] = seg.point
                     continue
                 s, sd, sdd = seg.path_state(tau)
                 _, q1, q2 = seg.spline.derivatives(s)
