@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from postproc.sampling import intervals
 from postproc.toolpath import (
     FLAG_FLIP,
     FLAG_JOINT_LIMIT,
@@ -38,11 +39,15 @@ T_NEAR_DEG = 5.0  # ... and below this when the turn T asks for is outside the l
 
 @dataclass(frozen=True)
 class ConfigureSettings:
-    """Limits margin (deg), the largest joint step between neighbouring points of a chain
-    that is not a flip (deg), and the KUKA S bit-2 rule."""
+    """Limits margin (deg) and the largest joint step per sample interval of a motion that is
+    not a flip (deg): a motion that turns the tool by 90° may move A6 by 90°, one shorter than
+    a sample step (``sample_mm``, ``sample_deg``, as check samples it) by ``flip_deg`` at most;
+    check then follows the samples of long motions."""
 
     margin_deg: float = 1.0
     flip_deg: float = 30.0
+    sample_mm: float = 5.0
+    sample_deg: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -162,6 +167,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     end_q = np.empty((n_chains, nb, nax))
     inv_v = 1.0 / robot.vmax_rad
     columns = np.arange(nb)
+    allow = intervals(toolpath, settings.sample_mm, settings.sample_deg).astype(np.float64)
     prev_raw = prev_filled = prev_turns = prev_parity = None
     for a, b in _chunks(n, CHUNK_POINTS):
         c = b - a
@@ -223,7 +229,8 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         bad_count[cid] += np.add.reduceat((~fin).astype(np.int64), seg, axis=0)
         qmin[cid] = np.minimum(qmin[cid], np.minimum.reduceat(unwrapped, seg, axis=0))
         qmax[cid] = np.maximum(qmax[cid], np.maximum.reduceat(unwrapped, seg, axis=0))
-        max_step[cid] = np.maximum(max_step[cid], np.maximum.reduceat(stepj, seg, axis=0).max(axis=2))
+        per_interval = stepj.max(axis=2) / allow[a:b, None]
+        max_step[cid] = np.maximum(max_step[cid], np.maximum.reduceat(per_interval, seg, axis=0))
         # in whole nanoseconds: an exact sum, the same in any chunking (ties between the two
         # wrist solutions, whose travel is equal, are then broken the same way)
         travel[cid] += np.add.reduceat(np.rint((stepj * inv_v).max(axis=2) * 1e9), seg, axis=0)
@@ -299,7 +306,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
             back.append(None)
             cost, idx_prev = None, None
             seg_start = c + 1
-            _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings)
+            _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings, allow)
             continue
         here = intra[c, idx]
         if cost is None:
@@ -361,7 +368,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
 
 
-def _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings):
+def _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings, allow):
     """Name the first offending line of a chain that has no allowed state, and why."""
     s, e = int(starts[c]), int(ends[c])
     lines = toolpath.line[s : e + 1]
@@ -383,7 +390,7 @@ def _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, s
         # find the first large step on the most reachable branch
         b = int(np.argmax(reachable[c]))
         q = np.unwrap(sol[s : e + 1, b], axis=0)
-        jump = np.abs(np.diff(q, axis=0)).max(axis=1) > math.radians(settings.flip_deg)
+        jump = np.abs(np.diff(q, axis=0)).max(axis=1) / allow[s + 1 : e + 1] > math.radians(settings.flip_deg)
         k = int(np.argmax(jump)) + 1 if jump.any() else 0
         flags[s + k] |= FLAG_FLIP
         problems.append(_P(int(lines[k]), FLAG_FLIP, f"flip: a joint would jump by more than {settings.flip_deg:g}° between neighbouring points (a wrist or shoulder singularity on a continuous path)"))

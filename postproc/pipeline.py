@@ -53,7 +53,7 @@ class Settings:
         return CheckSettings(self.wrist_deg, self.shoulder_mm, self.elbow_deg, self.margin_deg, self.sample_mm, self.sample_deg, self.flip_deg)
 
     def configure_settings(self) -> ConfigureSettings:
-        return ConfigureSettings(self.margin_deg, self.flip_deg)
+        return ConfigureSettings(self.margin_deg, self.flip_deg, self.sample_mm, self.sample_deg)
 
 
 @dataclass(frozen=True, eq=False)
@@ -395,7 +395,8 @@ def convert_programs(
             problems += verify(
                 robot_model, [(str(t), texts[str(t)]) for t in outputs], cell,
                 toolpath.flange2robot, configuration.joints, toolpath.line,
-                VerifySettings(margin_deg=settings.margin_deg, flip_deg=settings.flip_deg),
+                VerifySettings(margin_deg=settings.margin_deg, flip_deg=settings.flip_deg,
+                               sample_mm=settings.sample_mm, sample_deg=settings.sample_deg),
             )
             if compensation is not None:
                 too_far = ~(np.nan_to_num(compensation, nan=0.0) <= max_correction_mm + 1e-9)

@@ -25,6 +25,7 @@ from postproc.cell import Cell
 from postproc.configure import Problem
 from postproc.extract import extract
 from postproc.krl import parse_bytes
+from postproc.sampling import interior_samples, sample_flanges
 from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNREACHABLE
 
 TWO_PI = 2.0 * math.pi
@@ -40,6 +41,8 @@ class VerifySettings:
     margin_deg: float = 1.0
     flip_deg: float = 30.0
     max_vel_cp: float = 3.0  # m/s, KUKA's largest $VEL.CP
+    sample_mm: float = 5.0  # samples along long continuous motions, as check takes them
+    sample_deg: float = 1.0
 
 
 def _rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
@@ -115,6 +118,26 @@ def verify(
         cont_idx = part[~ptp_sel]
         if cont_idx.size:
             q[cont_idx] = _nearest(sol[~ptp_sel], expected_joints[cont_idx - 1])
+    # continuous motions longer than one sample step: the controller passes the samples in
+    # between; follow them, each time the solution nearest to the previous sample, to the end
+    seg_of, T_base, frac = interior_samples(tp, settings.sample_mm, settings.sample_deg)
+    long_motion = np.unique(seg_of)
+    along_step = np.zeros(long_motion.size)
+    if long_motion.size:
+        flange_s = sample_flanges(tp, seg_of, T_base, frac)
+        rank = np.arange(seg_of.size) - np.searchsorted(seg_of, seg_of, side="left")
+        owner = np.searchsorted(long_motion, seg_of)
+        current = expected_joints[long_motion - 1].copy()
+        for k in range(int(rank.max()) + 1):
+            sel = np.flatnonzero(rank == k)
+            li = owner[sel]
+            qk = _nearest(robot.ik(flange_s[sel]), current[li])
+            along_step[li] = np.fmax(along_step[li], np.abs(qk - current[li]).max(axis=1))
+            current[li] = qk
+        q_end = _nearest(robot.ik(tp.flange2robot[long_motion]), current)
+        along_step = np.fmax(along_step, np.abs(q_end - current).max(axis=1))
+        along_step[np.isnan(current).any(axis=1)] = np.inf
+        q[long_motion] = q_end
     # turns: compare modulo nothing for PTP with T (T fixes the sign), continuous ones follow
     diff = np.abs(q - expected_joints)
     cont = tp.continuous & ~joint
@@ -136,6 +159,7 @@ def verify(
     report(outside, FLAG_JOINT_LIMIT, f"a chosen joint is outside the limits with the {settings.margin_deg:g}° margin")
     step = np.zeros(n)
     step[1:] = np.abs(np.diff(expected_joints, axis=0)).max(axis=1)
+    step[long_motion] = along_step  # between neighbouring samples
     report(cont & (step > math.radians(settings.flip_deg)), FLAG_FLIP, f"a joint jumps by more than {settings.flip_deg:g}° along a continuous motion")
     report(~(tp.vel_cp <= settings.max_vel_cp), FLAG_VERIFY, f"$VEL.CP above {settings.max_vel_cp} m/s")
     return problems

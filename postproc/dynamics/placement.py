@@ -210,7 +210,7 @@ def evaluate_placement(robot, toolpath: Toolpath, configuration: Configuration, 
         tp, cfg = toolpath, configuration
     else:
         tp = shifted_toolpath(toolpath, P)
-        cfg = configure(robot, tp, ConfigureSettings(settings.margin_deg, settings.flip_deg))
+        cfg = configure(robot, tp, ConfigureSettings(settings.margin_deg, settings.flip_deg, settings.sample_mm, settings.sample_deg))
     chk = check(robot, tp, cfg, settings)
     errors = tuple(p for p in chk.problems if p.error)
     warnings = tuple(p for p in chk.problems if not p.error)

@@ -6,10 +6,10 @@ E2 = 850 (the rail parked), $BASE and $TOOL are set inline. The cell file is a d
 (we do not know the real cell): rail E2 along WORLD X, ROBROOT(850) at WORLD (50, 0, -1400).
 
 The program turns the tool about its (vertical) axis by up to 180 deg between two neighbouring
-LIN targets (871 LIN steps turn it by more than 30 deg). The wrist follows continuously along the
-motion, but configure/check/verify judge a flip by the joint step between targets (30 deg), so
-the conversion with the default settings is refused: see ``test_converts_with_default_settings``.
-The other tests relax that one threshold (``Settings(flip_deg=181)``) and check the rest.
+LIN targets (871 LIN steps turn it by more than 30 deg). configure allows a joint step of
+``flip_deg`` per sample interval of the motion, check and verify follow the samples along it
+(every 1 deg of tool rotation), so the wrist is seen to follow continuously and the default
+settings convert the program.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from tests.conftest import CORPUS, ROOT
 
 SOURCE = CORPUS / "krl" / "HugoDanielson__Gcode2krl__sticky.dat"
 CELL = ROOT / "samples" / "cells" / "nx_rail.toml"
-RELAXED = Settings(flip_deg=181.0, timing=False)  # the per-target flip rule off, nothing else changed
+RELAXED = Settings(timing=False)  # the default checks; timing left out for the tests' time
 E_RE = re.compile(r"^\s*(?:PTP|LIN)\s*\{[^}]*?(E1 [^,}]*,E2 [^,}]*,E3 [^,}]*,E4 [^,}]*,E5 [^,}]*,E6 [^,}]*)", re.MULTILINE | re.IGNORECASE)
 
 pytestmark = pytest.mark.skipif(not SOURCE.exists(), reason="../shared/corpus is not here")
@@ -149,12 +149,8 @@ def test_rail_position_moves_the_joints_consistently(program, cell, tmp_path) ->
     assert np.abs(fk3[:, :3, 3] - tp3.flange2robot[cart, :3, 3]).max() < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "configure.py configure() (no_flip = max_step <= flip_deg), check.py check() (samples against the motion's "
-    "start, max(flip_deg, 90 deg)) and verify.py (joint step between targets; nearest solution for continuous "
-    "motions) judge a flip by the joint change between targets, so LINs that turn the tool by 30..180 deg about "
-    "its axis are refused although the wrist follows them continuously"))
 def test_converts_with_default_settings(program, tmp_path, capsys) -> None:
-    code = main(["convert", str(program), "--cell", str(CELL), "-o", str(tmp_path / "out")])
+    # timing is left out here only for the test's time (the program lasts 2 h 16 min at $VEL.CP 4.2 mm/s)
+    code = main(["convert", str(program), "--cell", str(CELL), "-o", str(tmp_path / "out"), "--no-timing"])
     assert code == 0, capsys.readouterr().err[-2000:]
     assert E_RE.findall((tmp_path / "out" / "sticky.src").read_text()) == E_RE.findall(program.read_text())
