@@ -20,6 +20,10 @@ Declared in the cell file (``postproc.toml`` or ``--cell``)::
     limits = [-360, 360]        # deg
     speed = 90                  # deg/s
     accel = 180                 # deg/s²
+    flange = [2400, 0, 600, 0, 0, 0]   # optional: the table's flange frame in WORLD at E = 0
+                                       # (default: at `point`, WORLD's axes); KUKA's coupled
+                                       # ``$BASE = EK(root, mech_type, frame)`` gives the BASE
+                                       # as `frame` on this flange (the last turntable listed)
 
 Frames: with external axes the program's BASE is in WORLD at E = 0 of every turntable;
 ``flange2robot = ROBROOT(E)⁻¹ · TABLES(E) · BASE · target · TOOL⁻¹``. Joint targets
@@ -38,7 +42,7 @@ from postproc.errors import InputError
 from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc
 
 _TRACK_KEYS = {"kind", "e", "direction", "zero", "limits", "speed", "accel", "error_table", "name"}
-_TABLE_KEYS = {"kind", "e", "point", "axis", "limits", "speed", "accel", "name"}
+_TABLE_KEYS = {"kind", "e", "point", "axis", "limits", "speed", "accel", "name", "flange"}
 
 
 @dataclass(frozen=True)
@@ -56,6 +60,7 @@ class ExternalAxis:
     point: tuple[float, float, float] = (0.0, 0.0, 0.0)
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
     error_table: tuple[tuple[float, float, float, float], ...] = ()
+    flange: tuple[float, ...] | None = None  # turntable: its flange frame in WORLD at E = 0 (X..C mm, deg)
 
 
 def _vec(where: str, key: str, value, n: int) -> tuple[float, ...]:
@@ -119,7 +124,9 @@ def parse_external_axes(entries, source: str) -> tuple[ExternalAxis, ...]:
             a = np.array(_vec(where, "axis", entry["axis"], 3))
             if np.linalg.norm(a) < 1e-9:
                 raise InputError(f"{where}: axis: must not be zero")
-            axes.append(ExternalAxis(**common, point=_vec(where, "point", entry["point"], 3), axis=tuple(a / np.linalg.norm(a))))
+            flange = _vec(where, "flange", entry["flange"], 6) if "flange" in entry else None
+            axes.append(ExternalAxis(**common, point=_vec(where, "point", entry["point"], 3), axis=tuple(a / np.linalg.norm(a)),
+                                     flange=flange))
     if sum(a.kind == "track" for a in axes) > 1:
         raise InputError(f"{source}: external_axes: one track at most carries the robot")
     return tuple(axes)
@@ -186,3 +193,17 @@ def check_values(axes: tuple[ExternalAxis, ...], e_values: np.ndarray, lines: np
             unit = "mm" if ax.kind == "track" else "deg"
             out.append((int(lines[i]), f"E{ax.e} = {v[i]:g} {unit} is outside the {ax.kind}'s limits [{ax.limits[0]:g}, {ax.limits[1]:g}]"))
     return out
+
+
+def coupled_base(axes: tuple[ExternalAxis, ...], frame_xyzabc: np.ndarray) -> np.ndarray:
+    """BASE in WORLD at E = 0 (X..C, mm and deg) of ``$BASE = EK(root, mech_type, frame)``:
+    ``frame`` on the flange of the turntable that carries the workpiece (the last one listed).
+    Raises ValueError when the cell has no turntable."""
+    from postproc.kinematics.frames import xyzabc_from_pose
+
+    tables_ = [a for a in axes if a.kind == "turntable"]
+    if not tables_:
+        raise ValueError("no turntable")
+    table = tables_[-1]
+    flange = np.array(table.flange) if table.flange is not None else np.r_[table.point, 0.0, 0.0, 0.0]
+    return xyzabc_from_pose(pose_from_xyzabc(flange) @ pose_from_xyzabc(np.asarray(frame_xyzabc, dtype=np.float64)))

@@ -250,6 +250,8 @@ def _frame_value(src: Program, st: Assignment, which: str, cell: Cell, symbols: 
         return frame_from_aggregate(v, f"{where} ${which}", st.span)
     if isinstance(v, Expr):
         text = "".join(v.text.split()).upper()
+        if which == "BASE" and text.startswith("EK(") and text.endswith(")"):
+            return _coupled_base(src, st, text, cell, symbols)
         if text == "$NULLFRAME":
             return Frame(NULL_FRAME.xyzabc, f"{where} $NULLFRAME")
         m = _DATA_REF.match(text)
@@ -259,6 +261,45 @@ def _frame_value(src: Program, st: Assignment, which: str, cell: Cell, symbols: 
             agg = symbols.points[text][0]
             return frame_from_aggregate(agg, f"{where} {text}", st.span)
     raise _err(src, st.span, f"cannot resolve ${which} = {getattr(v, 'text', v)}: give the frame inline, as TOOL_DATA[n]/BASE_DATA[n] with --config, or on the command line")
+
+
+def _coupled_base(src: Program, st: Assignment, text: str, cell: Cell, symbols: _Symbols) -> Frame:
+    """``$BASE = EK(root, mech_type, frame)``: the BASE coupled to the turntable (KUKA's
+    external kinematics); ``frame`` (BASE_DATA[n], $NULLFRAME or a frame of the .dat) is on the
+    table's flange, the BASE in WORLD at E = 0 is flange · frame (postproc.external.coupled_base)."""
+    from postproc import external
+
+    args, depth, cur = [], 0, ""
+    for ch in text[3:-1]:
+        if ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            depth -= 1
+        if ch == "," and depth == 0:
+            args.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    args.append(cur)
+    where = f"{src.path.rsplit('/', 1)[-1]} line {st.span.line}"
+    if len(args) != 3:
+        raise _err(src, st.span, f"EK(...) takes three arguments (root, mechanism type, frame), got {len(args)}")
+    arg = args[2]
+    m = _DATA_REF.match(arg)
+    if arg == "$NULLFRAME":
+        frame = NULL_FRAME
+    elif m:
+        frame = _data_frame(src, st.span, m.group(1).upper(), int(m.group(2)), cell)
+    elif arg in symbols.points:
+        frame = frame_from_aggregate(symbols.points[arg][0], f"{where} {arg}", st.span)
+    else:
+        raise _err(src, st.span, f"cannot resolve the frame {arg} of EK(...): give BASE_DATA[n] with --config, $NULLFRAME or a frame of the .dat")
+    try:
+        xyzabc = external.coupled_base(tuple(cell.external_axes), frame.as_array())
+    except ValueError:
+        raise _err(src, st.span, "$BASE = EK(...) couples the BASE to a turntable, but the cell declares none: "
+                   "add a [[external_axes]] turntable to the cell file") from None
+    return Frame(tuple(float(x) for x in xyzabc), f"{where} EK(..., {arg}) on the turntable")  # type: ignore[arg-type]
 
 
 def _data_frame(src: Program, span, table: str, n: int, cell: Cell) -> Frame:

@@ -115,3 +115,47 @@ def test_external_axis_speed_is_checked_against_the_timed_path(tmp_path: Path) -
     result = postproc.convert(path, ROBOT, write=False, external_axes=axes)
     msgs = [p.message for p in result.warnings]
     assert any("E1 (track) would move at" in m and "above its 5 mm/s" in m for m in msgs), msgs
+
+
+EK_PROGRAM = """DEF {name}( )
+$BASE = EK(MACHINE_DEF[2].ROOT, MACHINE_DEF[2].MECH_TYPE, {frame})
+$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}
+PTP {{A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0, E2 0}}
+PTP {{X 100, Y 0, Z 300, A 0, B 90, C 0, E2 {e2}}}
+LIN {{X 100, Y 50, Z 300, A 0, B 90, C 0, E2 {e2}}}
+END
+"""
+
+
+def test_coupled_base_ek_is_the_frame_on_the_table_flange(tmp_path: Path) -> None:
+    """``$BASE = EK(root, mech_type, BASE_DATA[1])``: BASE_DATA[1] is on the turntable's flange;
+    the targets equal those of a program whose BASE is flange · BASE_DATA[1], and turn with E2."""
+    flange = [2300.0, 0.0, 600.0, 90.0, 0.0, 0.0]
+    table = parse_external_axes([dict(TABLE[0], flange=flange)], "cell")
+    config = tmp_path / "config.dat"
+    config.write_text("DEFDAT $CONFIG\nDECL FRAME BASE_DATA[1]={X 10,Y -20,Z 5,A 30,B 0,C 0}\nENDDAT\n")
+    from postproc.kinematics.frames import pose_from_xyzabc, xyzabc_from_pose
+
+    world = xyzabc_from_pose(pose_from_xyzabc(np.array(flange)) @ pose_from_xyzabc(np.array([10, -20, 5, 30, 0, 0.0])))
+    for e2 in (0, 40):
+        ek = tmp_path / f"ek{e2}.src"
+        ek.write_text(EK_PROGRAM.format(name=f"ek{e2}", frame="BASE_DATA[1]", e2=e2))
+        plain = tmp_path / f"plain{e2}.src"
+        plain.write_text(EK_PROGRAM.replace("EK(MACHINE_DEF[2].ROOT, MACHINE_DEF[2].MECH_TYPE, {frame})", "{frame}").format(
+            name=f"plain{e2}", frame="{" + ", ".join(f"{k} {v:.12f}" for k, v in zip("XYZABC", world)) + "}", e2=e2))
+        _, tp_ek, _ = prepare(ek, ROBOT, config=config, external_axes=table)
+        _, tp_plain, _ = prepare(plain, ROBOT, external_axes=table)
+        np.testing.assert_allclose(tp_ek.flange2robot, tp_plain.flange2robot, atol=1e-8)
+        if e2 == 0:
+            at_zero = tp_ek.flange2robot
+    # E2 = 40 turns the coupled targets about the table axis (through x = 2300, y = 0)
+    p0, p40 = at_zero[1, :3, 3] + at_zero[1, :3, 0] * 300, tp_ek.flange2robot[1, :3, 3] + tp_ek.flange2robot[1, :3, 0] * 300
+    r0, r40 = p0[:2] - [2300, 0], p40[:2] - [2300, 0]
+    assert math.degrees(math.atan2(r40[1], r40[0]) - math.atan2(r0[1], r0[0])) == pytest.approx(40.0, abs=1e-6)
+
+
+def test_coupled_base_without_a_turntable_is_an_error(tmp_path: Path) -> None:
+    ek = tmp_path / "ek.src"
+    ek.write_text(EK_PROGRAM.format(name="ek", frame="$NULLFRAME", e2=0))
+    with pytest.raises(InputError, match="declares none"):
+        prepare(ek, ROBOT, external_axes=parse_external_axes(TRACK, "cell"))
