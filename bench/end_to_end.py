@@ -18,7 +18,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-BUDGET_S = {"parse": 3.5, "extract": 0.5, "configure": 1.5, "check": 1.5, "compensate": 3.0, "time": 5.0, "emit": 2.0, "verify": 2.0}
+BUDGET_S = {"gcode": 2.5, "parse": 3.5, "extract": 0.5, "configure": 1.5, "configure+compensate": 4.5, "check": 1.5,
+            "time": 5.0, "emit": 2.0, "verify": 2.0, "write": 0.3}
 
 
 def generate(n: int, path: Path) -> None:
@@ -52,66 +53,84 @@ def generate(n: int, path: Path) -> None:
     path.write_text("\n".join(lines + body + ["PTP {A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0}", "END", ""]))
 
 
-def run_one(n: int, calibration: bool, timing: bool) -> dict:
+def generate_gcode(n: int, path: Path) -> None:
+    """The same spiral and zig-zag as a G-code program of n G1 lines (3-axis, mm, F in mm/min)."""
     import numpy as np
 
+    k = np.arange(n)
+    half = n // 2
+    turns = max(half * 0.9 / (2 * np.pi * 50), 1)
+    th = np.linspace(0, turns * 2 * np.pi, half)
+    r = 60 - 20 * th / th[-1]
+    z = 12 * th / th[-1]
+    m = n - half
+    row = 110
+    xs = (k[:m] % row) * 0.9 - 50
+    xs = np.where((k[:m] // row) % 2 == 1, -xs, xs)
+    ys = np.mod((k[:m] // row) * 0.09 + 50, 100) - 50
+    X = np.r_[r * np.cos(th), xs]
+    Y = np.r_[-r * np.sin(th), ys]
+    Z = np.r_[z, np.full(m, 12.0)]
+    head = ["( postproc bench: spiral and zig-zag )", "G21 G90 G17 G94 G54", "G0 Z20", f"G0 X{X[0]:.3f} Y{Y[0]:.3f}", "G1 Z0 F600"]
+    body = [f"G1 X{x:.3f} Y{y:.3f} Z{zz:.3f} F6000" for x, y, zz in zip(X, Y, Z)]
+    path.write_text("\n".join(head + body + ["G0 Z20", "M30", ""]))
+
+
+class _Stages:
+    """The pipeline's progress hook: the time each stage took (its name is the step just done)."""
+
+    def __init__(self) -> None:
+        self.times: dict[str, float] = {}
+        self.last = time.perf_counter()
+
+    def __call__(self, stage: str) -> None:
+        now = time.perf_counter()
+        if stage != "parse":  # convert_programs reports "parse" as it starts
+            self.times[stage] = self.times.get(stage, 0.0) + now - self.last
+        self.last = now
+
+
+def run_one(n: int, calibration: bool, timing: bool, gcode: bool) -> dict:
     from postproc import pipeline as pl
-    from postproc.check import check
-    from postproc.configure import configure
-    from postproc.extract import extract
-    from postproc.kinematics import load_robot
-    from postproc.krl import emit_bytes, parse_file
-    from postproc.verify import verify
-    from postproc.write_krl import emit_edits
 
     tmp = Path("/tmp") / f"postproc_bench_{n}"
     tmp.mkdir(exist_ok=True)
-    src = tmp / "bench.src"
-    generate(n, src)
-    times: dict[str, float] = {}
-    robot = load_robot("kuka_kr210_2")
+    settings = pl.Settings(timing=timing)
+    cal = ROOT / "samples" / "calibration" / "kr210_2_geometric.toml" if calibration else None
     t0 = time.perf_counter()
-    program = parse_file(src)
-    times["parse"] = time.perf_counter() - t0
-    t = time.perf_counter()
-    cell = pl.make_cell()
-    tp = extract([program], cell, robot)
-    times["extract"] = time.perf_counter() - t
-    t = time.perf_counter()
-    cfg = configure(robot, tp)
-    times["configure"] = time.perf_counter() - t
-    t = time.perf_counter()
-    chk = check(robot, tp, cfg)
-    times["check"] = time.perf_counter() - t
-    new_targets = None
-    if calibration:
-        from postproc.calibration import load_calibration
+    if gcode:
+        from postproc.gcode.convert import generate_krl
+        from postproc.krl import parse_text
 
+        src = tmp / "bench.ngc"
+        if not src.exists():
+            generate_gcode(n, src)
+        t0 = time.perf_counter()
+        gen, _, name = generate_krl(src, "kuka_kr210_2", tool="300,0,0,0,0,0", base="2000,0,300,0,0,0")
+        t_gen = time.perf_counter() - t0
         t = time.perf_counter()
-        cal = load_calibration(ROOT / "samples" / "calibration" / "kr210_2_geometric.toml", robot)
-        tp, cfg, new_targets, corr, probs = pl._compensate(robot, tp, cal, pl.Settings(), 5.0)
-        times["compensate"] = time.perf_counter() - t
-    if timing:
-        from postproc.timing import time_parameterize
-        from postproc.timing.inputs import timing_inputs
-
-        t = time.perf_counter()
-        tres = time_parameterize(robot, cfg.joints, **timing_inputs(robot, tp, cfg))
-        times["time"] = time.perf_counter() - t
-        times_info = {"cycle_time_s": tres.cycle_time_s, "timing": tres.status.value}
+        programs = [parse_text(gen.src, str(tmp / f"{name}.src"))]
+        if gen.dat is not None:
+            programs.append(parse_text(gen.dat, str(tmp / f"{name}.dat")))
+        times = {"gcode": t_gen, "parse": time.perf_counter() - t}
     else:
-        times_info = {}
-    t = time.perf_counter()
-    emitted = emit_edits([program], tp, cfg.status, cfg.turn, ["; bench"], new_targets)
-    data = emit_bytes(program, list(emitted.edits[0]))
-    times["emit"] = time.perf_counter() - t
-    t = time.perf_counter()
-    problems = verify(robot, [(str(src), data)], cell, tp.flange2robot, cfg.joints, tp.line)
-    times["verify"] = time.perf_counter() - t
+        src = tmp / "bench.src"
+        if not src.exists():
+            generate(n, src)
+        t0 = time.perf_counter()
+        programs = pl.load_programs(src)
+        times = {"parse": time.perf_counter() - t0}
+    stages = _Stages()
+    result = pl.convert_programs(programs, "kuka_kr210_2", outdir=tmp / "out", force=True, settings=settings,
+                                 calibration=cal, progress=stages, source_path=str(src))
     total = time.perf_counter() - t0
+    times.update(stages.times)
+    if "configure" in times and calibration:
+        times["configure+compensate"] = times.pop("configure")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    return {"points": len(tp), "times": times, "total": total, "peak_rss": peak,
-            "problems": len(chk.problems) + len(problems), "configured": bool(cfg.ok), **times_info}
+    cycle = {"cycle_time_s": result.timing.cycle_time_s, "timing": result.timing.status.value} if result.timing is not None else {}
+    return {"points": len(result.toolpath), "times": times, "total": total, "peak_rss": peak, "status": result.status,
+            "problems": len(result.problems), "errors": sum(p.error for p in result.problems), **cycle}
 
 
 def main() -> None:
@@ -119,14 +138,15 @@ def main() -> None:
     ap.add_argument("--points", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     ap.add_argument("--calibration", action="store_true", help="compensate with the KR 210-2 sample calibration")
     ap.add_argument("--timing", action="store_true", help="time-parameterize the path too")
+    ap.add_argument("--gcode", action="store_true", help="the same path as a G-code program of as many G1 lines")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(run_one(args.one, args.calibration, args.timing)))
+        print(json.dumps(run_one(args.one, args.calibration, args.timing, args.gcode)))
         return
     results = []
     for n in args.points:
-        cmd = [sys.executable, __file__, "--one", str(n)] + (["--calibration"] if args.calibration else []) + (["--timing"] if args.timing else [])
+        cmd = [sys.executable, __file__, "--one", str(n)] + (["--calibration"] if args.calibration else []) + (["--timing"] if args.timing else []) + (["--gcode"] if args.gcode else [])
         out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         if out.returncode != 0:
             print(f"{n} points: failed\n{out.stderr[-2000:]}")
@@ -135,7 +155,8 @@ def main() -> None:
         results.append(r)
         stages = "  ".join(f"{k} {v:.2f}s" + (f"/{BUDGET_S[k]:g}" if n >= 1_000_000 and k in BUDGET_S else "") for k, v in r["times"].items())
         print(f"{r['points']:>9} points: total {r['total']:.2f} s, {r['points'] / r['total']:,.0f} points/s, "
-              f"peak RSS {r['peak_rss'] / 1e9:.2f} GB   [{stages}]")
+              f"peak RSS {r['peak_rss'] / 1e9:.2f} GB, {r['status']} ({r['errors']} errors, {r['problems']} findings)"
+              + (f", cycle {r['cycle_time_s']:.1f} s" if "cycle_time_s" in r else "") + f"   [{stages}]")
     if len(results) >= 2:
         a, b = results[-2], results[-1]
         print(f"growth {a['points']:,} -> {b['points']:,} points: {b['total'] / a['total']:.1f}x (target <= 11x for 10x points)")

@@ -3,12 +3,10 @@
 Every sample's joint velocities and accelerations are compared with the robot's limits
 (scaled by the override, without the planning margin) and, on CP motions, the TCP speed
 with the programmed ``$VEL.CP`` of the motion. Joint quantities are exact at the samples
-(the spline's derivatives and ruckig's polynomials), not finite differences. The TCP speed
-of a CP run is ‖p′(s)‖·ṡ with p(s) a cubic spline of the TCP position through its exact
-position (FK) at 8 points per knot interval of the joint spline: its derivative agrees
-with the Jacobian's J·q′ to about 1e-6 (tests), at a tenth of the cost per sample (a 1 mm
-step program at 0.1 m/s runs for hours: millions of samples). The peak jerk is the finite
-difference of q̈ between neighbouring samples. Chunks of ``CHUNK`` samples: memory stays
+(the spline's derivatives and ruckig's polynomials), not finite differences, and so is the
+TCP speed ‖J(q)·q̇‖ (a cubic spline of the TCP position, :func:`tcp_splines`, is cheaper but
+rings at the corners of a CP run and reported speeds the path does not have). The peak jerk
+is the finite difference of q̈ between neighbouring samples. Chunks of ``CHUNK`` samples: memory stays
 bounded whatever the program's duration.
 """
 
@@ -148,7 +146,7 @@ def check_chunks(trajectory, rate_hz: float, chunk: int):
     :func:`tcp_splines`), the point, line and CP flag of each."""
     segs = trajectory.segments
     n = trajectory.q_start.shape[0] + trajectory.n_ext  # external axes are checked like joints
-    tcp = tcp_splines(trajectory)
+    nr = trajectory.robot.n_axes
     total = trajectory.sample_count(rate_hz)
     lines = trajectory.lines
     for a0 in range(0, total, chunk):
@@ -159,6 +157,8 @@ def check_chunks(trajectory, rate_hz: float, chunk: int):
         speed = np.full(m, np.nan)
         point = np.zeros(m, dtype=np.int64)
         cp = np.zeros(m, dtype=bool)
+        q_at = np.zeros((m, nr))
+        tool = np.zeros(m, dtype=np.int64)
         if segs:
             sid = np.clip(np.searchsorted(trajectory.starts, t, side="right") - 1, 0, len(segs) - 1)
             bounds = np.searchsorted(sid, np.arange(len(segs) + 1))
@@ -172,21 +172,27 @@ def check_chunks(trajectory, rate_hz: float, chunk: int):
                     point[a:b] = seg.point
                     continue
                 s, sd, sdd = seg.path_state(tau)
-                _, q1, q2 = seg.spline.derivatives(s)
+                q0, q1, q2 = seg.spline.derivatives(s)
+                q_at[a:b] = q0[:, :nr]
+                tool[a:b] = seg.tool_id
                 qd[a:b] = q1 * sd[:, None]
                 qdd[a:b] = q1 * sdd[:, None] + q2 * (sd * sd)[:, None]
                 end = tau >= seg.duration
-                x, c = tcp[int(k)]
-                kk = np.clip(np.searchsorted(x, s, side="right") - 1, 0, x.size - 2)
-                d = (s - x[kk])[:, None]
-                p1 = (3.0 * c[0, kk] * d + 2.0 * c[1, kk]) * d + c[2, kk]
-                speed[a:b] = np.sqrt(np.einsum("mi,mi->m", p1, p1)) * sd
                 if end.any():
                     qd[a:b][end] = 0.0
                     qdd[a:b][end] = 0.0
-                    speed[a:b][end] = 0.0
                 i = np.clip(np.searchsorted(seg.point_s, s, side="left"), 1, max(seg.point_s.size - 1, 1))
                 point[a:b] = seg.point_index[np.minimum(i, seg.point_index.size - 1)]
                 cp[a:b] = True
+        if cp.any():
+            # the TCP speed J·q̇, exact at the samples (a spline of the TCP rings at corners)
+            from postproc.timing.path import tool_transform
+
+            for tid in np.unique(tool[cp]).tolist():
+                sel = np.flatnonzero(cp & (tool == tid))
+                tt = trajectory.tools[tid] if trajectory.tools.shape[0] else np.zeros(3)
+                J = trajectory.robot.jacobian(q_at[sel], tool_transform(tt))
+                v = np.einsum("mij,mj->mi", J[:, :3, :], qd[sel, :nr])
+                speed[sel] = np.sqrt(np.einsum("mi,mi->m", v, v))
         line = lines[point] if lines.size else np.zeros(m, dtype=np.int64)
         yield _Rates(t, qd, qdd, speed, point, line, cp)

@@ -103,7 +103,9 @@ def test_track_from_the_cell_file(tmp_path: Path, capsys) -> None:
     assert "E1 2000" in out and "$VEL_AXIS" not in out  # E values kept as written
 
 
-def test_external_axis_speed_is_checked_against_the_timed_path(tmp_path: Path) -> None:
+def test_timed_path_respects_the_external_axis_speed(tmp_path: Path) -> None:
+    """A LIN that moves the track 200 mm at 5 mm/s at most takes 40 s at least: the plan slows
+    down for the track (no warning left for it to raise), and E1 never exceeds its speed."""
     slow_track = [dict(TRACK[0], speed=5)]
     axes = parse_external_axes(slow_track, "cell")
     path = tmp_path / "run.src"
@@ -113,8 +115,11 @@ def test_external_axis_speed_is_checked_against_the_timed_path(tmp_path: Path) -
         "LIN {X 3700, Y 0, Z 900, A 0, B 90, C 0, E1 1700, E2 0}\nEND\n"
     )
     result = postproc.convert(path, ROBOT, write=False, external_axes=axes)
-    msgs = [p.message for p in result.warnings]
-    assert any("E1 (track) would move at" in m and "above its 5 mm/s" in m for m in msgs), msgs
+    assert not result.errors, result.problems
+    assert not any("would move at" in p.message for p in result.warnings), result.warnings
+    t = np.asarray(result.timing.time_s)
+    assert t[-1] - t[-2] >= 200.0 / 5.0 * 0.999
+    assert 200.0 / (t[-1] - t[-2]) <= 5.0 * 1.005
 
 
 EK_PROGRAM = """DEF {name}( )
