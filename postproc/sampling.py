@@ -40,6 +40,12 @@ def interior_samples(toolpath: Toolpath, sample_mm: float, sample_deg: float) ->
         need |= np.isfinite(toolpath.arc[seg, 6])
     turning = ~need & (toolpath.ori_type[seg] != ORI_TYPES.index("CONSTANT"))
     if turning.any():
+        # the turn between Rz(A)·Ry(B)·Rx(C) frames is at most |ΔA| + |ΔB| + |ΔC| (the distance
+        # between rotations is invariant under products): most CAM steps turn less than a sample
+        d = toolpath.target[seg[turning], 3:] - toolpath.target[seg[turning] - 1, 3:]
+        d = np.abs(d - 360.0 * np.rint(d / 360.0)).sum(axis=1)
+        turning[np.flatnonzero(turning)[d <= sample_deg * (1 - 1e-6)]] = False
+    if turning.any():
         k = seg[turning]
         Ra, Rb = rotation_from_abc(np.radians(toolpath.target[k - 1, 3:])), rotation_from_abc(np.radians(toolpath.target[k, 3:]))
         cos = np.clip((np.einsum("nij,nij->n", Ra, Rb) - 1.0) / 2.0, -1.0, 1.0)
