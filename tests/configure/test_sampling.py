@@ -17,4 +17,4 @@ def test_turn_is_bounded_by_the_sum_of_angle_changes(a, d) -> None:
     a, d = np.array(a), np.array(d)
     Ra, Rb = rotation_from_abc(np.radians(a)), rotation_from_abc(np.radians(a + d))
     turn = np.degrees(np.arccos(np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1)))
-    assert turn <= np.abs(d).sum() + 1e-6
+    assert turn <= np.abs(d).sum() + 1e-5  # arccos near 1 is good to about 1e-6 deg
