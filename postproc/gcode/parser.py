@@ -52,7 +52,7 @@ from postproc.gcode.source import (
     normalize,
     split_lines,
 )
-from postproc.resources import grammar_path
+from postproc.resources import grammar_path, parser_cache
 
 
 @lru_cache(maxsize=1)
@@ -64,7 +64,7 @@ def gcode_parser() -> Lark:
         lexer="contextual",
         propagate_positions=False,
         maybe_placeholders=False,
-        cache=False,
+        cache=parser_cache("gcode"),
     )
 
 

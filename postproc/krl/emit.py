@@ -25,6 +25,7 @@ from postproc.krl.ir import (
 from postproc.krl.source import encode
 
 DECIMALS = 4
+BULK_MIN_ROWS = 1000  # rows with new numbers above which they are rewritten with numpy
 
 
 @dataclass(frozen=True, order=True)
@@ -59,10 +60,17 @@ def format_status(value: int, binary: bool, width: int = 3) -> str:
     return str(int(value))
 
 
-def apply_edits(text: str, edits: list[Edit]) -> str:
-    """The text with every edit applied; edits must not overlap."""
+def apply_edits(text: str, edits: list) -> str:
+    """The text with every edit applied (``Edit``s and ``BulkEdit``s); edits must not overlap."""
     if not edits:
         return text
+    from postproc.krl.bulkedit import BulkEdit
+
+    if any(isinstance(e, BulkEdit) for e in edits):
+        expanded = [e for e in edits if not isinstance(e, BulkEdit)]
+        for b in (e for e in edits if isinstance(e, BulkEdit)):
+            expanded += [Edit(int(s), int(t), x) for s, t, x in zip(b.starts.tolist(), b.ends.tolist(), b.texts())]
+        edits = expanded
     ordered = sorted(edits, key=lambda e: (e.start, e.end))
     out: list[str] = []
     pos = 0
@@ -80,9 +88,18 @@ def emit_text(program: Program, edits: list[Edit] | None = None) -> str:
     return apply_edits(program.text, edits or [])
 
 
-def emit_bytes(program: Program, edits: list[Edit] | None = None) -> bytes:
+def emit_bytes(program: Program, edits: list | None = None) -> bytes:
     """The file's bytes: the source's encoding, line endings and every untouched byte kept."""
+    from postproc.krl.bulkedit import BulkEdit, apply_bulk
+
+    if edits and any(isinstance(e, BulkEdit) for e in edits) and program.encoding.lower().replace("-", "") in ASCII_SUPERSETS:
+        out = apply_bulk(program.text, edits)  # ASCII text: assembled as bytes, no str per edit
+        if out is not None:
+            return out
     return encode(emit_text(program, edits), program.encoding)
+
+
+ASCII_SUPERSETS = {"utf8", "cp1252", "latin1", "ascii", "iso88591", "utf8sig"}
 
 
 _BODY_FIELD = re.compile(r"([A-Za-z][A-Za-z0-9]*)[ \t]+([+-]?[0-9.]+(?:[eE][+-]?\d+)?|'[Bb][01]+')")
@@ -108,16 +125,29 @@ def row_target_edits(
     width = values.shape[1]
     old_values = table.values[rows]
     changed = ~np.isnan(values) & (values != old_values)
-    # only the numbers that change are formatted (a large program often changes few)
-    flat_changed = np.flatnonzero(changed.ravel())
-    formatted = dict(zip(flat_changed.tolist(), format_numbers(values.ravel()[flat_changed])))
     st_changed = np.zeros(len(rows), dtype=bool)
     if status is not None:
         st_changed |= (status >= 0) & (status != table.status[rows]) & ((table.mask[rows] & MASK_S) != 0)
     if turn is not None:
         st_changed |= (turn >= 0) & (turn != table.turn[rows]) & ((table.mask[rows] & MASK_T) != 0)
-    todo = np.flatnonzero(changed.any(axis=1) | st_changed)
-    edits: list[Edit] = []
+    edits: list = []
+    if int(changed.any(axis=1).sum()) >= BULK_MIN_ROWS:
+        # many rows whose numbers change (a calibrated program): numpy over all of them; the
+        # rows it cannot take, and rows whose S/T change, go through the loop below
+        from postproc.krl.bulkedit import row_number_edits
+
+        take = ~st_changed
+        bulk, left = row_number_edits(program, rows[take], values[take], changed[take])
+        if bulk is not None:
+            edits.append(bulk)
+        loop = st_changed.copy()
+        loop[np.flatnonzero(take)[left]] = True
+        todo = np.flatnonzero(loop & (changed.any(axis=1) | st_changed))
+    else:
+        todo = np.flatnonzero(changed.any(axis=1) | st_changed)
+    # only the numbers of the rows the loop writes are formatted here
+    flat_changed = (todo[:, None] * width + np.arange(width)[None, :])[changed[todo]]
+    formatted = dict(zip(flat_changed.tolist(), format_numbers(values.ravel()[flat_changed])))
     slot_of = SLOT_OF
     for k in todo.tolist():
         row = int(rows[k])

@@ -46,7 +46,7 @@ from postproc.krl.ir import (
     Verbatim,
 )
 from postproc.krl.source import decode, line_text
-from postproc.resources import grammar_path
+from postproc.resources import grammar_path, parser_cache
 
 PLACEHOLDER = "\x01"
 _CONTROL_RE = re.compile(r"[\x00-\x08\x0b\x0e-\x19\x1b-\x1f\x7f]")
@@ -61,7 +61,7 @@ def krl_parser() -> Lark:
         lexer="contextual",
         propagate_positions=True,
         maybe_placeholders=False,
-        cache=False,
+        cache=parser_cache("krl"),
     )
 
 
