@@ -4,10 +4,17 @@ Every sample's joint velocities and accelerations are compared with the robot's 
 (scaled by the override, without the planning margin) and, on CP motions, the TCP speed
 with the programmed ``$VEL.CP`` of the motion. Joint quantities are exact at the samples
 (the spline's derivatives and ruckig's polynomials), not finite differences, and so is the
-TCP speed ‖J(q)·q̇‖ (a cubic spline of the TCP position, :func:`tcp_splines`, is cheaper but
-rings at the corners of a CP run and reported speeds the path does not have). The peak jerk
-is the finite difference of q̈ between neighbouring samples. Chunks of ``CHUNK`` samples: memory stays
-bounded whatever the program's duration.
+TCP speed ‖J_v(q)·q̇‖ (closed form, :func:`postproc.timing.kernels.tcp_speed`; a cubic
+spline of the TCP position is cheaper but rings at the corners of a CP run and reported
+speeds the path does not have). The peak jerk is the finite difference of q̈ between
+neighbouring samples. Chunks of ``CHUNK`` samples: memory stays bounded whatever the
+program's duration.
+
+The samples are evaluated by :class:`Sampler`: the gridpoints, knots and spline
+coefficients of all CP segments laid end to end in flat tables (one interval search per
+chunk, not one per segment), one row per axis (``(n, m)``: every operation a contiguous
+one-dimensional pass), only the joints the TCP speed needs evaluated in position, and the
+source line looked up only for the worst sample.
 """
 
 from __future__ import annotations
@@ -16,11 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from postproc.timing import kernels
 from postproc.timing.result import Verification, Worst
 
 TOLERANCE = 0.005  # 0.5 %
 RATE_HZ = 1000.0
-CHUNK = 50_000
+CHUNK = 8192  # samples per chunk: the rows of a chunk stay in the cache
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,7 +53,7 @@ def verify(
     n = len(vmax)
     inv_v = 1.0 / np.asarray(vmax, dtype=np.float64)
     inv_a = 1.0 / np.asarray(amax, dtype=np.float64)
-    cap = np.asarray(vel_cp, dtype=np.float64) * 1000.0  # mm/s
+    sampler = Sampler(trajectory, vel_cp)
     vr = np.zeros(n)
     ar = np.zeros(n)
     tr = 0.0
@@ -53,51 +61,300 @@ def verify(
     worst = Worst()
     count = 0
     prev_qdd = None
-    dt = 1.0 / rate_hz
     hot: list[np.ndarray] = []
     hot_n = 0
-    for c in check_chunks(trajectory, rate_hz, chunk):
-        m = len(c)
+    rtcp = None if refine_at is None else (refine_at if refine_tcp_at is None else refine_tcp_at)
+    dt = 1.0 / rate_hz
+    total = trajectory.sample_count(rate_hz)
+    for a0 in range(0, total, chunk):
+        c = sampler.rows(a0, min(total, a0 + chunk), rate_hz)
+        m = c.m
         count += m
-        rv = np.abs(c.qd) * inv_v
-        ra = np.abs(c.qdd) * inv_a
-        rt = np.zeros(m)
-        if c.cp.any():
-            cp_cap = cap[c.point]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                rt = np.where(c.cp & (cp_cap > 0), c.tcp_speed / np.where(cp_cap > 0, cp_cap, 1.0), 0.0)
-            rt = np.nan_to_num(rt, nan=np.inf)
-        for quantity, r in (("joint_velocity", rv), ("joint_acceleration", ra), ("tcp_speed", rt)):
-            flat = int(np.argmax(r))
-            i, ax = np.unravel_index(flat, r.shape) if r.ndim == 2 else (flat, -1)
-            val = float(r[i, ax]) if r.ndim == 2 else float(r[i])
+        # joint ratios per axis: the largest |value| of each row
+        v_hi, v_lo = c.qd.max(axis=1), c.qd.min(axis=1)
+        a_hi, a_lo = c.qdd.max(axis=1), c.qdd.min(axis=1)
+        cv = np.maximum(v_hi, -v_lo) * inv_v
+        ca = np.maximum(a_hi, -a_lo) * inv_a
+        if c.rt is not None:
+            ct = float(c.rt.max())
+            if ct != ct:  # NaN: a TCP speed that could not be computed fails the check
+                ct = np.inf
+        else:
+            ct = 0.0
+        for quantity, r in (("joint_velocity", cv), ("joint_acceleration", ca)):
+            ax = int(np.argmax(r))
+            val = float(r[ax])
             if val > worst.ratio:
-                worst = Worst(quantity, int(ax), val, float(c.t[i]), int(c.line[i]))
-        vr = np.maximum(vr, rv.max(axis=0))
-        ar = np.maximum(ar, ra.max(axis=0))
-        tr = max(tr, float(rt.max()) if m else 0.0)
-        qdd = c.qdd if prev_qdd is None else np.vstack([prev_qdd[None, :], c.qdd])
-        if qdd.shape[0] > 1:
-            jerk = np.maximum(jerk, (np.abs(np.diff(qdd, axis=0)) / dt).max(axis=0))
-        prev_qdd = c.qdd[-1]
+                row = c.qd[ax] if quantity == "joint_velocity" else c.qdd[ax]
+                i = int(np.argmax(np.abs(row)))
+                worst = Worst(quantity, ax, val, float(c.t[i]), -1)
+        if ct > worst.ratio:
+            rt = np.nan_to_num(c.rt, nan=np.inf)
+            i = int(c.cp_index[int(np.argmax(rt))])
+            worst = Worst("tcp_speed", -1, ct, float(c.t[i]), -1)
+        vr = np.maximum(vr, cv)
+        ar = np.maximum(ar, ca)
+        tr = max(tr, ct)
+        if m:
+            dq = np.diff(c.qdd, axis=1)
+            if dq.shape[1]:
+                jerk = np.maximum(jerk, np.maximum(dq.max(axis=1), -dq.min(axis=1)) / dt)
+            if prev_qdd is not None:
+                jerk = np.maximum(jerk, np.abs(c.qdd[:, 0] - prev_qdd) / dt)
+            prev_qdd = c.qdd[:, -1].copy()
         if refine_at is not None and hot_n < 200_000:
-            rtcp = refine_at if refine_tcp_at is None else refine_tcp_at
-            over = (rv.max(axis=1) > 1 + refine_at) | (ra.max(axis=1) > 1 + refine_at) | (rt > 1 + rtcp)
-            if over.any():
+            over = None
+            if cv.max(initial=0.0) > 1 + refine_at:
+                over = (np.abs(c.qd) * inv_v[:, None] > 1 + refine_at).any(axis=0)
+            if ca.max(initial=0.0) > 1 + refine_at:
+                o = (np.abs(c.qdd) * inv_a[:, None] > 1 + refine_at).any(axis=0)
+                over = o if over is None else over | o
+            if ct > 1 + rtcp:
+                o = np.zeros(m, bool)
+                o[c.cp_index] = np.nan_to_num(c.rt, nan=np.inf) > 1 + rtcp
+                over = o if over is None else over | o
+            if over is not None and over.any():
                 hot.append(c.t[over][: 200_000 - hot_n])
                 hot_n += int(hot[-1].size)
+    if worst.quantity:  # the line only for the worst sample
+        worst = Worst(worst.quantity, worst.axis, worst.ratio, worst.time_s, sampler.line_at(worst.time_s))
     top = max(float(vr.max(initial=0.0)), float(ar.max(initial=0.0)), tr)
     exceed = max(0.0, top - 1.0)
     ver = Verification(float(rate_hz), count, vr, ar, float(tr), exceed, float(tolerance), bool(exceed <= tolerance), jerk, worst)
     return Findings(ver, np.concatenate(hot) if hot else np.zeros(0))
 
 
-TCP_FIT_PARTS = 8  # TCP spline points per knot interval of a CP run's joint spline
+@dataclass(frozen=True, eq=False)
+class Rows:
+    """A chunk of samples as rows: ``t`` (m,), ``qd``, ``qdd`` (n, m) every planned axis;
+    ``cp_index`` the samples on CP motions, ``speed`` (their TCP speed, mm/s) and ``rt``
+    (speed / programmed speed; None when the chunk has no CP sample)."""
+
+    t: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    cp_index: np.ndarray
+    speed: np.ndarray | None
+    rt: np.ndarray | None
+
+    @property
+    def m(self) -> int:
+        return int(self.t.shape[0])
+
+
+class Sampler:
+    """Exact samples of a trajectory for the check (see the module doc): flat tables of every
+    CP segment's gridpoints (times, s, ṡ, s̈), knots and spline coefficients (transposed:
+    one row per axis, the derivative's factors applied), per segment its start, duration,
+    tool and programmed speed (when one speed holds for the whole segment)."""
+
+    def __init__(self, trajectory, vel_cp: np.ndarray):
+        self.traj = trajectory
+        segs = trajectory.segments
+        self.robot = trajectory.robot
+        self.nr = trajectory.robot.n_axes
+        self.n = trajectory.q_start.shape[0] + trajectory.n_ext
+        S = len(segs)
+        self.S = S
+        self.starts = trajectory.starts
+        self.t0 = np.array([seg.t0 for seg in segs], dtype=np.float64)
+        self.dur = np.array([seg.duration for seg in segs], dtype=np.float64)
+        self.is_cp = np.array([seg.kind == "cp" for seg in segs], dtype=bool)
+        self.tool = np.array([seg.tool_id for seg in segs], dtype=np.int64)
+        cap = np.asarray(vel_cp, dtype=np.float64) * 1000.0  # mm/s
+        self.cap_all = cap
+        cps = np.flatnonzero(self.is_cp)
+        self.cps = cps
+        self.inv_cap = np.zeros(S)  # 1 / cap of the segment where it is one cap, else NaN
+        self.cp_rank = np.full(S, -1, np.int64)
+        self.cp_rank[cps] = np.arange(cps.size)
+        self.g_lo = np.zeros(S, np.int64)
+        self.g_hi = np.zeros(S, np.int64)
+        self.k_lo = np.zeros(cps.size, np.int64)
+        self.k_hi = np.zeros(cps.size, np.int64)
+        if cps.size == 0:
+            return
+        tk, ss, sd, sdd, key_t = [], [], [], [], []
+        xk, key_x, C = [], [], []
+        g = k = 0
+        for r, i in enumerate(cps.tolist()):
+            seg = segs[i]
+            G = seg.s.size
+            tk.append(seg.tk)
+            key_t.append(seg.t0 + seg.tk)
+            ss.append(seg.s)
+            sd.append(seg.sd)
+            sdd.append(np.r_[seg.sdd, 0.0])
+            self.g_lo[i], self.g_hi[i] = g, g + G - 2
+            g += G
+            x = seg.spline.s_knots
+            K = x.size
+            xk.append(x)
+            key_x.append(x + 2.0 * r)
+            C.append(seg.spline.c)
+            self.k_lo[r], self.k_hi[r] = k, k + K - 2
+            k += K
+            pi = seg.point_index
+            use = pi[1:] if pi.size > 1 else pi[:1]
+            cc = cap[use]
+            if cc.size and np.all(cc == cc[0]):
+                self.inv_cap[i] = 1.0 / cc[0] if cc[0] > 0 else 0.0
+            else:
+                self.inv_cap[i] = np.nan
+        self.g_tk = np.concatenate(tk)
+        self.g_key = np.concatenate(key_t)
+        self.g_s = np.concatenate(ss)
+        self.g_sd = np.concatenate(sd)
+        self.g_sdd = np.concatenate(sdd)
+        self.x = np.concatenate(xk)
+        self.x_key = np.concatenate(key_x)
+        Cc = np.concatenate(C, axis=1)  # (4, K, n)
+        c0 = np.ascontiguousarray(Cc[0].T)
+        c1 = np.ascontiguousarray(Cc[1].T)
+        self.c0, self.c1 = c0, c1
+        self.c2 = np.ascontiguousarray(Cc[2].T)
+        self.c3 = np.ascontiguousarray(Cc[3].T)
+        self.c0x3 = 3.0 * c0
+        self.c1x2 = 2.0 * c1
+        self.c0x6 = 6.0 * c0
+        self.tcp_rows = kernels.tcp_joints(self.robot, trajectory.tools)
+
+    # -- one chunk -------------------------------------------------------------
+
+    def rows(self, a0: int, a1: int, rate_hz: float) -> Rows:
+        t = np.arange(a0, a1, dtype=np.float64) / rate_hz
+        m = t.shape[0]
+        n = self.n
+        qd = np.zeros((n, m))
+        qdd = np.zeros((n, m))
+        if self.S == 0 or m == 0:
+            return Rows(t, qd, qdd, np.zeros(0, np.int64), None, None)
+        sid = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, self.S - 1)
+        cpm = self.is_cp[sid]
+        if cpm.all():
+            ci = np.arange(m)
+        else:
+            ci = np.flatnonzero(cpm)
+            # PTP moves (few samples): ruckig's polynomials, segment by segment
+            pi = np.flatnonzero(~cpm)
+            ps = sid[pi]
+            cut = np.flatnonzero(np.diff(ps)) + 1
+            for blk in np.split(np.arange(pi.size), cut):
+                seg = self.traj.segments[int(ps[blk[0]])]
+                idx = pi[blk]
+                _, v, acc = seg.rates(t[idx] - seg.t0)
+                w = v.shape[1]
+                qd[:w, idx] = v.T
+                qdd[:w, idx] = acc.T
+        if ci.size == 0:
+            return Rows(t, qd, qdd, ci, None, None)
+        whole = ci.size == m
+        sc = sid if whole else sid[ci]
+        tc = t if whole else t[ci]
+        t0 = self.t0[sc]
+        dur = self.dur[sc]
+        tau = np.minimum(np.maximum(tc - t0, 0.0), dur)
+        gi = np.searchsorted(self.g_key, t0 + tau, side="right") - 1
+        np.clip(gi, self.g_lo[sc], self.g_hi[sc], out=gi)
+        dt = tau - self.g_tk[gi]
+        u = self.g_sdd[gi]
+        sdk = self.g_sd[gi]
+        sd = np.maximum(sdk + u * dt, 0.0)
+        s = np.minimum(self.g_s[gi] + dt * (sdk + 0.5 * u * dt), self.g_s[gi + 1])
+        np.clip(s, 0.0, 1.0, out=s)
+        rk = self.cp_rank[sc]
+        ki = np.searchsorted(self.x_key, s + 2.0 * rk, side="right") - 1
+        np.clip(ki, self.k_lo[rk], self.k_hi[rk], out=ki)
+        d = s - self.x[ki]
+        sd2 = sd * sd
+        end = tau >= dur
+        any_end = bool(end.any())
+        q1 = np.empty((n, ci.size))
+        for j in range(n):
+            b1 = self.c1x2[j].take(ki)
+            v = self.c0x3[j].take(ki)
+            v *= d
+            v += b1
+            v *= d
+            v += self.c2[j].take(ki)  # q′_j
+            q1[j] = v
+            a = self.c0x6[j].take(ki)
+            a *= d
+            a += b1  # q″_j
+            a *= sd2
+            a += v * u  # q̈_j = q′ s̈ + q″ ṡ²
+            if any_end:
+                a[end] = 0.0
+            if whole:
+                np.multiply(v, sd, out=qd[j])
+                qdd[j] = a
+            else:
+                qd[j, ci] = v * sd
+                qdd[j, ci] = a
+        if any_end:
+            if whole:
+                qd[:, end] = 0.0
+            else:
+                qd[:, ci[end]] = 0.0
+        # TCP speed ‖J_v(q) q′‖ ṡ, per tool
+        tools = self.tool[sc]
+        speed = np.empty(ci.size)
+        one = tools[0] == tools[-1] and (tools == tools[0]).all()
+        for tid in ([int(tools[0])] if one else np.unique(tools).tolist()):
+            sel = slice(None) if one else np.flatnonzero(tools == tid)
+            kk, dd = (ki, d) if one else (ki[sel], d[sel])
+            qrows = np.zeros((self.nr, kk.size))
+            for j in self.tcp_rows:
+                v = self.c0[j].take(kk)
+                v *= dd
+                v += self.c1[j].take(kk)
+                v *= dd
+                v += self.c2[j].take(kk)
+                v *= dd
+                v += self.c3[j].take(kk)
+                qrows[j] = v
+            tt = self.traj.tools[tid] if self.traj.tools.shape[0] else np.zeros(3)
+            speed[sel] = kernels.tcp_speed(self.robot, qrows, q1[: self.nr] if one else q1[: self.nr, sel], tt)
+        speed *= sd
+        if any_end:
+            speed[end] = 0.0
+        inv = self.inv_cap[sc]
+        if np.isnan(inv).any():  # segments with more than one programmed speed: the motion of each sample
+            bad = np.flatnonzero(np.isnan(inv))
+            seg_of = sc[bad]
+            cut = np.flatnonzero(np.diff(seg_of)) + 1
+            for blk in np.split(np.arange(bad.size), cut):
+                seg = self.traj.segments[int(seg_of[blk[0]])]
+                idx = bad[blk]
+                pt = _point_of(seg, s[idx])
+                cp_ = self.cap_all[pt]
+                inv[idx] = np.where(cp_ > 0, 1.0 / np.where(cp_ > 0, cp_, 1.0), 0.0)
+        rt = speed * inv
+        return Rows(t, qd, qdd, ci, speed, rt)
+
+    def line_at(self, time_s: float) -> int:
+        """The source line of the motion at ``time_s``."""
+        lines = self.traj.lines
+        if not lines.size or self.S == 0:
+            return 0
+        k = int(np.clip(np.searchsorted(self.starts, time_s, side="right") - 1, 0, self.S - 1))
+        seg = self.traj.segments[k]
+        if seg.kind != "cp":
+            return int(lines[seg.point])
+        s, _, _ = seg.path_state(np.array([time_s - seg.t0]))
+        return int(lines[_point_of(seg, s)[0]])
+
+
+def _point_of(seg, s: np.ndarray) -> np.ndarray:
+    """Global index of the point whose motion contains parameter values ``s`` of CP segment ``seg``."""
+    i = np.clip(np.searchsorted(seg.point_s, s, side="left"), 1, max(seg.point_s.size - 1, 1))
+    return seg.point_index[np.minimum(i, seg.point_index.size - 1)]
 
 
 @dataclass(frozen=True, eq=False)
 class _Rates:
-    """What the check needs of a chunk of samples (a light :class:`TrajectoryChunk`)."""
+    """What the check sees of a chunk of samples (a light :class:`TrajectoryChunk`): ``qd``,
+    ``qdd`` (m, n), ``tcp_speed`` (m,) (NaN off CP motions), ``point``, ``line``, ``cp``."""
 
     t: np.ndarray
     qd: np.ndarray
@@ -111,88 +368,33 @@ class _Rates:
         return int(self.t.shape[0])
 
 
-def tcp_splines(trajectory) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """Per CP segment index: (s, coefficients) of the cubic spline of its TCP position over s,
-    through the exact TCP (FK) at ``TCP_FIT_PARTS`` points per knot interval; one FK call and
-    one banded solve per tool for all segments."""
-    from postproc.timing.path import fit_many, tcp_positions_of
-
-    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    by_tool: dict[int, list[int]] = {}
-    for k, seg in enumerate(trajectory.segments):
-        if seg.kind == "cp":
-            by_tool.setdefault(int(seg.tool_id), []).append(k)
-    f = np.arange(TCP_FIT_PARTS) / TCP_FIT_PARTS
-    for tid, ks in by_tool.items():
-        ss, qs = [], []
-        for k in ks:
-            x = trajectory.segments[k].spline.s_knots
-            sf = np.r_[(x[:-1, None] + f[None, :] * np.diff(x)[:, None]).ravel(), x[-1]]
-            ss.append(sf)
-            qs.append(trajectory.segments[k].spline(sf)[:, : trajectory.robot.n_axes])
-        sizes = np.array([a.size for a in ss])
-        st = np.r_[0, np.cumsum(sizes)]
-        tt = trajectory.tools[tid] if trajectory.tools.shape[0] else np.zeros(3)
-        s_all = np.concatenate(ss)
-        p = tcp_positions_of(trajectory.robot, np.concatenate(qs), tt)
-        C = fit_many(s_all, p, st)
-        for j, k in enumerate(ks):
-            out[k] = (s_all[st[j] : st[j + 1]], C[:, st[j] : st[j + 1]])
-    return out
-
-
-def check_chunks(trajectory, rate_hz: float, chunk: int):
-    """Samples t = k / rate_hz in chunks: q̇, q̈ (exact), the TCP speed on CP samples (from
-    :func:`tcp_splines`), the point, line and CP flag of each."""
-    segs = trajectory.segments
-    n = trajectory.q_start.shape[0] + trajectory.n_ext  # external axes are checked like joints
-    nr = trajectory.robot.n_axes
+def check_chunks(trajectory, rate_hz: float, chunk: int, vel_cp: np.ndarray | None = None):
+    """The samples the check evaluates, t = k / rate_hz in chunks, as (m, n) arrays: q̇, q̈
+    (exact), the TCP speed on CP samples (closed form), the point, line and CP flag of each
+    (for tests and inspection; :func:`verify` works on :meth:`Sampler.rows`)."""
+    cap = np.ones(trajectory.lines.shape[0]) if vel_cp is None else vel_cp
+    sampler = Sampler(trajectory, cap)
     total = trajectory.sample_count(rate_hz)
+    segs = trajectory.segments
     lines = trajectory.lines
     for a0 in range(0, total, chunk):
-        t = np.arange(a0, min(total, a0 + chunk), dtype=np.float64) / rate_hz
-        m = t.shape[0]
-        qd = np.zeros((m, n))
-        qdd = np.zeros((m, n))
+        c = sampler.rows(a0, min(total, a0 + chunk), rate_hz)
+        m = c.m
         speed = np.full(m, np.nan)
-        point = np.zeros(m, dtype=np.int64)
-        cp = np.zeros(m, dtype=bool)
-        q_at = np.zeros((m, nr))
-        tool = np.zeros(m, dtype=np.int64)
+        cp = np.zeros(m, bool)
+        cp[c.cp_index] = True
+        if c.speed is not None:
+            speed[c.cp_index] = c.speed
+        point = np.zeros(m, np.int64)
         if segs:
-            sid = np.clip(np.searchsorted(trajectory.starts, t, side="right") - 1, 0, len(segs) - 1)
-            bounds = np.searchsorted(sid, np.arange(len(segs) + 1))
-            for k in np.unique(sid):
-                a, b = bounds[k], bounds[k + 1]
+            sid = np.clip(np.searchsorted(trajectory.starts, c.t, side="right") - 1, 0, len(segs) - 1)
+            for k in np.unique(sid).tolist():
+                idx = np.flatnonzero(sid == k)
                 seg = segs[k]
-                tau = t[a:b] - seg.t0
-                if seg.kind != "cp":
-                    _, v, acc = seg.rates(tau)
-                    qd[a:b, : v.shape[1]], qdd[a:b, : v.shape[1]] = v, acc
-                    point[a:b] = seg.point
-                    continue
-                s, sd, sdd = seg.path_state(tau)
-                q0, q1, q2 = seg.spline.derivatives(s)
-                q_at[a:b] = q0[:, :nr]
-                tool[a:b] = seg.tool_id
-                qd[a:b] = q1 * sd[:, None]
-                qdd[a:b] = q1 * sdd[:, None] + q2 * (sd * sd)[:, None]
-                end = tau >= seg.duration
-                if end.any():
-                    qd[a:b][end] = 0.0
-                    qdd[a:b][end] = 0.0
-                i = np.clip(np.searchsorted(seg.point_s, s, side="left"), 1, max(seg.point_s.size - 1, 1))
-                point[a:b] = seg.point_index[np.minimum(i, seg.point_index.size - 1)]
-                cp[a:b] = True
-        if cp.any():
-            # the TCP speed J·q̇, exact at the samples (a spline of the TCP rings at corners)
-            from postproc.timing.path import tool_transform
-
-            for tid in np.unique(tool[cp]).tolist():
-                sel = np.flatnonzero(cp & (tool == tid))
-                tt = trajectory.tools[tid] if trajectory.tools.shape[0] else np.zeros(3)
-                J = trajectory.robot.jacobian(q_at[sel], tool_transform(tt))
-                v = np.einsum("mij,mj->mi", J[:, :3, :], qd[sel, :nr])
-                speed[sel] = np.sqrt(np.einsum("mi,mi->m", v, v))
+                if seg.kind == "cp":
+                    s, _, _ = seg.path_state(c.t[idx] - seg.t0)
+                    point[idx] = _point_of(seg, s)
+                else:
+                    point[idx] = seg.point
         line = lines[point] if lines.size else np.zeros(m, dtype=np.int64)
-        yield _Rates(t, qd, qdd, speed, point, line, cp)
+        yield _Rates(c.t, c.qd.T.copy(), c.qdd.T.copy(), speed, point, line, cp)

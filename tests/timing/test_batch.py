@@ -1,5 +1,5 @@
 """Many CP runs planned together: the same cycle time as one run at a time; the TCP speed of
-the verification (a spline of the TCP over s) against the Jacobian's."""
+the verification (closed form, per sample) against the Jacobian's."""
 
 from __future__ import annotations
 
@@ -72,4 +72,4 @@ def test_verification_tcp_speed_matches_the_jacobian():
     fast = np.concatenate([c.tcp_speed for c in verifymod.check_chunks(traj, 1000.0, 20_000)])
     exact = np.concatenate([c.tcp_speed for c in traj.chunks(1000.0, chunk=20_000, tcp=False, speed=True)])
     moving = exact > 1.0
-    assert np.abs(fast[moving] / exact[moving] - 1.0).max() < 1e-5
+    assert np.abs(fast[moving] / exact[moving] - 1.0).max() < 1e-12
