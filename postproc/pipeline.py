@@ -189,8 +189,11 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
         return toolpath, configure(robot, toolpath, settings.configure_settings()), None, np.full(len(toolpath), np.nan), [
             Problem(line, FLAG_COMPENSATION, "a CIRC with CA cannot be compensated (its end point only fixes the circle): "
                     "write the end point instead of CA", True)]
-    nominal = toolpath.flange2robot.copy()
-    nominal[cart] = calib.world2robot @ nominal[cart]
+    idx = np.flatnonzero(cart)
+    nominal = toolpath.flange2robot.copy()  # one (N, 4, 4) array, reused for the commands below
+    for lo in range(0, idx.size, CHUNK_POINTS):
+        part = idx[lo : lo + CHUNK_POINTS]
+        nominal[part] = calib.world2robot @ nominal[part]
     tp_nominal = toolpath.with_(flange2robot=nominal)
     first = configure(robot, tp_nominal, settings.configure_settings())
     problems: list[Problem] = [p for p in first.problems if p.error]
@@ -200,7 +203,6 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
         return tp_nominal, first, None, correction, problems
     tools = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.tools])
     bases = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
-    idx = np.flatnonzero(cart)
     comp = compensate(calib, robot, nominal[idx], first.joints[idx], tool2flange=tools[toolpath.tool_id[idx]],
                       max_correction_mm=max_correction_mm, extrapolate=extrapolate, orientation=orientation)
     correction[idx] = comp.correction_mm
@@ -214,16 +216,17 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
             problems.append(Problem(0, FLAG_COMPENSATION, f"the BASE comes from {f.source} with a calibration given: a base taught on "
                                     "the uncompensated robot already holds part of its error; measure it in the calibration's "
                                     "world frame or re-teach it on the compensated robot (docs/convert.md)", False))
-    commanded = nominal.copy()
-    commanded[idx] = comp.flange2robot_cmd
+    written = nominal  # the nominal poses are not needed any more: the commands go in their place
     targets = np.full((n, 6), np.nan)
-    targets[idx] = xyzabc_from_pose(
-        invert_transforms(bases[toolpath.base_id[idx]]) @ commanded[idx] @ tools[toolpath.tool_id[idx]]
-    )
-    # round to what is written, so that configuration, check and verification see the written targets
-    targets = np.round(targets, 4)
-    written = commanded.copy()
-    written[idx] = bases[toolpath.base_id[idx]] @ pose_from_xyzabc(targets[idx]) @ invert_transforms(tools[toolpath.tool_id[idx]])
+    base_inv, tool_inv = invert_transforms(bases), invert_transforms(tools)
+    for lo in range(0, idx.size, CHUNK_POINTS):
+        part = idx[lo : lo + CHUNK_POINTS]
+        commanded = comp.flange2robot_cmd[lo : lo + CHUNK_POINTS]
+        bid, tid = toolpath.base_id[part], toolpath.tool_id[part]
+        # round to what is written, so that configuration, check and verification see the written targets
+        targets[part] = np.round(xyzabc_from_pose(_framed(base_inv, bid, commanded, tools, tid)), 4)
+        written[part] = _framed(bases, bid, pose_from_xyzabc(targets[part]), tool_inv, tid)
+    del comp
     corrected = toolpath.with_(flange2robot=written, target=np.where(cart[:, None], targets, toolpath.target))
     configuration = configure(robot, corrected, settings.configure_settings())
     changed = np.flatnonzero(~(np.abs(configuration.branch[idx] - first.branch[idx]) == 0))
@@ -231,6 +234,23 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
         problems.append(Problem(int(toolpath.line[idx[changed[0]]]), FLAG_COMPENSATION,
                                 "compensation changes the configuration of this point", True))
     return corrected, configuration, targets, correction, problems
+
+
+CHUNK_POINTS = 65536  # poses transformed at once
+
+
+def _framed(left: np.ndarray, left_id: np.ndarray, poses: np.ndarray, right: np.ndarray, right_id: np.ndarray) -> np.ndarray:
+    """``left[left_id] · poses · right[right_id]`` (M, 4, 4), one product per (left, right) pair
+    (no (M, 4, 4) copies of the frames)."""
+    pair = left_id * right.shape[0] + right_id
+    first = int(pair[0]) if pair.size else 0
+    if pair.size == 0 or (pair == first).all():
+        return left[first // right.shape[0]] @ poses @ right[first % right.shape[0]]
+    out = np.empty_like(poses)
+    for p in np.unique(pair).tolist():
+        sel = pair == p
+        out[sel] = left[p // right.shape[0]] @ poses[sel] @ right[p % right.shape[0]]
+    return out
 
 
 def _header(robot: Robot, toolpath: Toolpath, settings: Settings, calib=None) -> list[str]:
