@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,6 +44,7 @@ from postproc.toolpath import ORI_TYPES, REF_DECL, REF_INLINE, REF_NONE, REF_ROW
 POINT_TYPES = {"E6POS", "POS", "FRAME", "E6AXIS", "AXIS"}
 CONTINUOUS_KINDS = {"LIN", "CIRC", "LIN_REL", "CIRC_REL", "SLIN", "SCIRC", "SLIN_REL", "SCIRC_REL", "SPL"}
 MAX_COORD = 1e6  # mm or degrees: anything larger is a broken number, not a target
+_EXTAX = re.compile(r"^(\$VEL_EXTAX|\$ACC_EXTAX)\[(\d+)\]$")
 _DATA_REF = re.compile(r"^(TOOL_DATA|BASE_DATA)\[\s*(\d+)\s*\]$", re.IGNORECASE)
 _BAS_CALL = re.compile(r"^BAS\s*\(\s*#(\w+)\s*(?:,\s*([^)]*?))?\s*\)$", re.IGNORECASE)
 
@@ -58,6 +59,7 @@ class _State:
     fdat: str | None = None
     xyzabc: np.ndarray | None = None  # previous Cartesian target in BASE
     q: np.ndarray | None = None  # previous joint target (rad), when it was one
+    extax: dict = field(default_factory=dict)  # '$VEL_EXTAX' / '$ACC_EXTAX' -> (6,) least percent set
 
 
 def _err(program: Program, span, message: str) -> InputError:
@@ -172,6 +174,8 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
         external=cols["external"],
         external_axes=tuple(cell.external_axes),
         arc=cols["arc"],
+        vel_extax=state.extax.get("$VEL_EXTAX"),
+        acc_extax=state.extax.get("$ACC_EXTAX"),
     )
 
 
@@ -324,6 +328,16 @@ def _assign(src: Program, st: Assignment, state: _State, cell: Cell, symbols: _S
             if not (0.0 < v < 100.0):
                 raise _err(src, st.span, f"$VEL.CP = {v} m/s is not a usable speed")
             state.vel_cp = v
+    elif (m := _EXTAX.match(t)) is not None:
+        # $VEL_EXTAX[n] / $ACC_EXTAX[n], percent of the external axis' speed / acceleration: the
+        # timing stage plans with the least value the program sets (conservative)
+        if not isinstance(st.value, (int, float)) or isinstance(st.value, bool) or not 0 < float(st.value) <= 100:
+            raise _err(src, st.span, f"{t} = {getattr(st.value, 'text', st.value)}: expected a percentage in (0, 100]")
+        k = int(m.group(2))
+        if not 1 <= k <= 6:
+            raise _err(src, st.span, f"{t}: external axes are numbered 1 to 6")
+        arr = state.extax.setdefault(m.group(1), np.full(6, 100.0))
+        arr[k - 1] = min(arr[k - 1], float(st.value))
     elif t == "$APO.CDIS":
         if isinstance(st.value, (int, float)) and not isinstance(st.value, bool):
             state.approx_dist = float(st.value)

@@ -94,6 +94,8 @@ class Toolpath:
     external: np.ndarray | None = None  # (N, 6) E1..E6 as written (mm or deg), NaN where absent
     external_axes: tuple = ()  # the cell's postproc.external.ExternalAxis models
     arc: np.ndarray | None = None  # (N, 7) CIRC with CA: centre xyz, normal xyz (BASE), sweep rad; NaN otherwise
+    vel_extax: np.ndarray | None = None  # (6,) the least $VEL_EXTAX[1..6] the program sets, percent; None: never set
+    acc_extax: np.ndarray | None = None  # (6,) the least $ACC_EXTAX[1..6], percent
 
     def __len__(self) -> int:
         return int(self.line.shape[0])

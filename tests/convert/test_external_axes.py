@@ -164,3 +164,32 @@ def test_coupled_base_without_a_turntable_is_an_error(tmp_path: Path) -> None:
     ek.write_text(EK_PROGRAM.format(name="ek", frame="$NULLFRAME", e2=0))
     with pytest.raises(InputError, match="declares none"):
         prepare(ek, ROBOT, external_axes=parse_external_axes(TRACK, "cell"))
+
+
+def test_vel_extax_slows_the_track(tmp_path: Path) -> None:
+    """``$VEL_EXTAX[1] = 50``: the track moves at half its speed, the motion takes twice as long."""
+    axes = parse_external_axes([dict(TRACK[0], speed=5)], "cell")
+    durations = {}
+    for percent in (None, 50):
+        path = tmp_path / f"run{percent}.src"
+        head = "" if percent is None else f"$vel_extax[1] = {percent}\n"
+        path.write_text(
+            f"DEF run{percent}( )\n$BASE = $NULLFRAME\n$TOOL = {{X 300}}\n$VEL.CP = 0.2\n{head}"
+            "PTP {X 3500, Y 0, Z 900, A 0, B 90, C 0, E1 1500, E2 0}\n"
+            "LIN {X 3700, Y 0, Z 900, A 0, B 90, C 0, E1 1700, E2 0}\nEND\n"
+        )
+        result = postproc.convert(path, ROBOT, write=False, external_axes=axes)
+        assert not result.errors, result.problems
+        t = np.asarray(result.timing.time_s)
+        durations[percent] = t[-1] - t[-2]
+    assert result.toolpath.vel_extax[0] == 50.0
+    assert durations[50] >= 200.0 / 2.5 * 0.999
+    assert durations[50] == pytest.approx(2 * durations[None], rel=0.02)
+
+
+def test_vel_extax_must_be_a_percentage(tmp_path: Path) -> None:
+    path = tmp_path / "bad.src"
+    path.write_text("DEF bad( )\n$BASE = $NULLFRAME\n$TOOL = {X 300}\n$VEL_EXTAX[1] = 150\n"
+                    "PTP {X 3500, Y 0, Z 900, A 0, B 90, C 0, E1 1500, E2 0}\nEND\n")
+    with pytest.raises(InputError, match="percentage"):
+        prepare(path, ROBOT, external_axes=parse_external_axes(TRACK, "cell"))
