@@ -586,12 +586,29 @@ def fit_many(x: np.ndarray, y: np.ndarray, starts: np.ndarray) -> np.ndarray:
 
 def eval_pieces(x: np.ndarray, c: np.ndarray, k: np.ndarray, s: np.ndarray, order: int = 0) -> np.ndarray:
     """Values (m, n) of the cubic pieces ``c`` (4, K, n) over knots ``x`` at ``s`` (m,) in intervals ``k`` (m,)."""
-    d = (s - x[k])[:, None]
+    d = (s - x.take(k))[:, None]
     if order == 0:
-        return ((c[0, k] * d + c[1, k]) * d + c[2, k]) * d + c[3, k]
+        out = c[0].take(k, axis=0)
+        out *= d
+        out += c[1].take(k, axis=0)
+        out *= d
+        out += c[2].take(k, axis=0)
+        out *= d
+        out += c[3].take(k, axis=0)
+        return out
     if order == 1:
-        return (3.0 * c[0, k] * d + 2.0 * c[1, k]) * d + c[2, k]
-    return 6.0 * c[0, k] * d + 2.0 * c[1, k]
+        out = c[0].take(k, axis=0)
+        out *= 3.0
+        out *= d
+        out += 2.0 * c[1].take(k, axis=0)
+        out *= d
+        out += c[2].take(k, axis=0)
+        return out
+    out = c[0].take(k, axis=0)
+    out *= 6.0
+    out *= d
+    out += 2.0 * c[1].take(k, axis=0)
+    return out
 
 
 class JointSpline:
@@ -630,8 +647,8 @@ class JointSpline:
         s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
         k = self.interval(s)
         d = (s - self.s_knots[k])[:, None]
-        c0, c1, c2 = self.c[0, k], self.c[1, k], self.c[2, k]
-        q = ((c0 * d + c1) * d + c2) * d + self.c[3, k]
+        c0, c1, c2 = (self.c[i].take(k, axis=0) for i in range(3))
+        q = ((c0 * d + c1) * d + c2) * d + self.c[3].take(k, axis=0)
         q1 = (3.0 * c0 * d + 2.0 * c1) * d + c2
         q2 = 6.0 * c0 * d + 2.0 * c1
         return q, q1, q2
