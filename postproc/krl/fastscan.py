@@ -45,17 +45,20 @@ def scan(text: str, line_scanner):
         return _scan_chunk(text, line_scanner)
     if not text.isascii():
         return None
-    parts = []
+    bounds = []
     pos = 0
     n = len(text)
     while pos < n:
         cut = text.find("\n", min(pos + CHUNK_CHARS, n))
         stop = n if cut < 0 else cut + 1
-        chunk = _scan_chunk(text[pos:stop], line_scanner)
-        if chunk is None:  # pragma: no cover - an ASCII chunk of an ASCII text
-            return None
-        parts.append((pos, chunk))
+        bounds.append((pos, stop))
         pos = stop
+    scanned = _scan_in_workers(text, bounds, line_scanner)
+    if scanned is None:
+        scanned = [_scan_chunk(text[a:b], line_scanner) for a, b in bounds]
+    if any(chunk is None for chunk in scanned):  # pragma: no cover - an ASCII chunk of an ASCII text
+        return None
+    parts = [(a, chunk) for (a, _), chunk in zip(bounds, scanned)]
     starts: list[int] = []
     ends: list[int] = []
     cols: dict[str, list] = {}
@@ -66,6 +69,36 @@ def scan(text: str, line_scanner):
             cols.setdefault(k, []).append(v + offset if k in ("start", "end") else v)
     columns = {k: np.concatenate(v) for k, v in cols.items()}
     return FastLines(starts, ends, list(range(len(starts))), columns)
+
+
+WORKERS = 2  # processes that scan the chunks of a large text (this project's machines have 2 cores)
+_SHARED: dict = {}
+
+
+def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner):
+    """The chunks scanned by WORKERS forked processes (the text is inherited, not copied), or
+    None where that is not safe or not worth it: one core, a single chunk, other threads
+    running (a fork copies their locks), no fork on this platform, or ``POSTPROC_WORKERS=1``."""
+    import multiprocessing as mp
+    import os
+    import threading
+
+    workers = min(WORKERS, int(os.environ.get("POSTPROC_WORKERS", WORKERS)), os.cpu_count() or 1, len(bounds))
+    if workers < 2 or threading.active_count() > 1 or "fork" not in mp.get_all_start_methods():
+        return None
+    _SHARED["text"], _SHARED["scanner"] = text, line_scanner
+    try:
+        with mp.get_context("fork").Pool(workers) as pool:
+            return pool.map(_scan_bounds, bounds, chunksize=1)
+    except OSError:  # no processes to be had: scan here
+        return None
+    finally:
+        _SHARED.clear()
+
+
+def _scan_bounds(bound: tuple[int, int]):
+    a, b = bound
+    return _scan_chunk(_SHARED["text"][a:b], _SHARED["scanner"])
 
 
 def _scan_chunk(text: str, line_scanner):

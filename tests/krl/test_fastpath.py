@@ -170,7 +170,19 @@ def test_bulk_scanner_in_chunks_equals_one_pass(monkeypatch) -> None:
     text = generate(20000)
     whole = fastscan.scan(text, fastpath._scan_motions)
     monkeypatch.setattr(fastscan, "CHUNK_CHARS", 50_000)
-    chunked = fastscan.scan(text, fastpath._scan_motions)
-    assert chunked.line_starts == whole.line_starts and chunked.line_ends == whole.line_ends
-    for key, a in whole.columns.items():
-        assert np.array_equal(a, chunked.columns[key], equal_nan=a.dtype.kind == "f"), key
+    used = []
+    real = fastscan._scan_in_workers
+
+    def spy(*args):
+        got = real(*args)
+        used.append(got is not None)
+        return got
+
+    monkeypatch.setattr(fastscan, "_scan_in_workers", spy)
+    for workers in ("1", "2"):  # in this process, and in two forked ones
+        monkeypatch.setenv("POSTPROC_WORKERS", workers)
+        chunked = fastscan.scan(text, fastpath._scan_motions)
+        assert used[-1] == (workers == "2")
+        assert chunked.line_starts == whole.line_starts and chunked.line_ends == whole.line_ends
+        for key, a in whole.columns.items():
+            assert np.array_equal(a, chunked.columns[key], equal_nan=a.dtype.kind == "f"), key
