@@ -99,8 +99,13 @@ class Compensation:
         return len(self.ok)
 
 
-def _groups(tools: NDArray[np.float64], s: int, e: int):
+def _groups(tools: NDArray[np.float64], tool_index, s: int, e: int):
     """(tool (4, 4), indices into the block [s, e)) for points sharing a tool."""
+    if tool_index is not None:
+        ids = tool_index[s:e]
+        if np.all(ids == ids[0]):
+            return [(tools[ids[0]], slice(None))]
+        return [(tools[k], np.flatnonzero(ids == k)) for k in np.unique(ids).tolist()]
     if tools.ndim == 2:
         return [(tools, slice(None))]
     flat = tools[s:e].reshape(e - s, 16)
@@ -128,16 +133,21 @@ BLOCK = 32768
 
 
 def compensate(calibration: Calibration, robot: Robot, flange2robot: ArrayLike, joints: ArrayLike, *,
-               tool2flange: ArrayLike, extrapolate: str | None = None, orientation: str = "refuse",
-               max_correction_mm: float = MAX_CORRECTION_MM, tol_mm: float = 1e-4, tol_rad: float = 1e-6,
-               max_iter: int = 10) -> Compensation:
+               tool2flange: ArrayLike, tool_index: ArrayLike | None = None, extrapolate: str | None = None,
+               orientation: str = "refuse", max_correction_mm: float = MAX_CORRECTION_MM, tol_mm: float = 1e-4,
+               tol_rad: float = 1e-6, max_iter: int = 10) -> Compensation:
     """Compensate N points (module docstring).
 
     ``flange2robot`` (N, 4, 4) mm: nominal flange poses in the robot base frame; ``joints``
-    (N, 6) rad: the nominal IK the configurator chose; ``tool2flange`` (4, 4) or (N, 4, 4).
+    (N, 6) rad: the nominal IK the configurator chose; ``tool2flange`` (4, 4) or (N, 4, 4), or
+    with ``tool_index`` (N,) ints a table (K, 4, 4) of tools, point i using
+    ``tool2flange[tool_index[i]]`` (no (N, 4, 4) copy of the tools).
     ``extrapolate``: ``None`` (refuse targets outside an error map's volume) or ``"nearest"``;
     ``orientation``: ``"refuse"`` or ``"warn"`` for poses beyond the map's angle;
     ``max_correction_mm``: larger corrections are refused.
+
+    The points run in blocks of :data:`BLOCK` through every step; apart from the outputs no
+    array over N is formed.
     """
     if calibration.robot_id != robot.id:
         raise InputError(f"calibration of {calibration.robot_id!r} cannot be used with robot {robot.id!r}")
@@ -153,33 +163,47 @@ def compensate(calibration: Calibration, robot: Robot, flange2robot: ArrayLike, 
     if q0.shape[0] != n:
         raise InputError(f"joints must be ({n}, {robot.n_axes}), got {np.shape(joints)}")
     tools = check_transforms(tool2flange, "tool2flange")
-    if tools.ndim != 2 and tools.shape != (n, 4, 4):
+    if tool_index is not None:
+        tool_index = np.asarray(tool_index)
+        if tools.ndim != 3 or tool_index.shape != (n,) or tool_index.dtype.kind not in "iu":
+            raise InputError(f"with tool_index, tool2flange must be (K, 4, 4) and tool_index ({n},) integers, "
+                             f"got {tools.shape} and {tool_index.shape} {tool_index.dtype}")
+        if n and (tool_index.min() < 0 or tool_index.max() >= len(tools)):
+            raise InputError(f"tool_index must lie in [0, {len(tools)})")
+    elif tools.ndim != 2 and tools.shape != (n, 4, 4):
         raise InputError(f"tool2flange must be (4, 4) or ({n}, 4, 4), got {tools.shape}")
     out = _Out(n, robot.n_axes)
-    bad_q = np.isnan(q0).any(axis=1)
     chains: dict[bytes, FastChain] = {}
     for s in range(0, n, BLOCK):
         e = min(n, s + BLOCK)
-        for tool, idx in _groups(tools, s, e):
+        bad_q = np.isnan(q0[s:e]).any(axis=1)
+        for tool, idx in _groups(tools, tool_index, s, e):
             sel = slice(s, e) if isinstance(idx, slice) else s + idx
             qi = q0[sel]
-            if bad_q[sel].any():
-                qi = np.where(bad_q[sel][:, None], 0.0, qi)
+            if bad_q[idx].any():
+                qi = np.where(bad_q[idx][:, None], 0.0, qi)
             _block(calibration, robot, F[sel], qi, tool, sel, out, chains, extrapolate=extrapolate,
                    orientation=orientation, tol_mm=tol_mm, tol_rad=tol_rad, max_iter=max_iter)
-    codes = out.codes
-    codes |= (~out.conv).astype(np.uint16) * NOT_CONVERGED
-    codes |= (~(out.corr <= max_correction_mm)).astype(np.uint16) * TOO_LARGE
-    codes |= (~robot.within_limits(out.q)).astype(np.uint16) * LIMITS
-    codes[bad_q] = NO_JOINTS
-    out.corr[bad_q] = np.nan
-    out.resid[bad_q] = np.nan
-    ok = codes == 0
-    keep = ~ok
-    if keep.any():
-        out.F[keep] = F[keep]
-        out.q[keep] = q0[keep]
-    return Compensation(calibration.model, out.F, out.q, out.corr, ok, codes, out.warns, out.resid, out.angle)
+        _finish(robot, F, q0, out, s, e, bad_q, max_correction_mm)
+    return Compensation(calibration.model, out.F, out.q, out.corr, out.codes == 0, out.codes, out.warns, out.resid,
+                        out.angle)
+
+
+def _finish(robot: Robot, F, q0, out: _Out, s: int, e: int, bad_q, max_correction_mm: float) -> None:
+    """Reason bits of the block [s, e); refused points keep the nominal command."""
+    b = slice(s, e)
+    codes = out.codes[b]
+    codes |= (~out.conv[b]).astype(np.uint16) * NOT_CONVERGED
+    codes |= (~(out.corr[b] <= max_correction_mm)).astype(np.uint16) * TOO_LARGE
+    codes |= (~robot.within_limits(out.q[b])).astype(np.uint16) * LIMITS
+    if bad_q.any():
+        codes[bad_q] = NO_JOINTS
+        out.corr[b][bad_q] = np.nan
+        out.resid[b][bad_q] = np.nan
+    keep = np.flatnonzero(codes)
+    if keep.size:
+        out.F[s + keep] = F[s + keep]
+        out.q[s + keep] = q0[s + keep]
 
 
 class _Out:

@@ -7,17 +7,19 @@ as ``(3, 4, m)`` blocks (rows, columns, points) over chunks of points, so that a
 link is one small matrix product and a joint rotation four elementwise column updates.
 
 :meth:`FastChain.solve` finds joints q* whose TCP pose equals a target by Newton's method
-from the given joints. The step uses the spherical-wrist structure: the wrist centre (the
-A5 origin) moves with A1–A3 only, so the 6×6 system splits into two 3×3 ones, inverted in
-closed form (Cramer's rule). The inverses are formed once at the nominal joints and reused (the
-chord variant of Newton's method): the Jacobian moves by O(|Δq|) ≈ 1e-3 over the correction
-and the neglected coupling is of the order of the link errors, so each step still gains
-about three digits; two steps reach 1e-4 mm from millimetre errors. Near the wrist
-singularity (|det| of the wrist block, ≈ |sin A5|, below :data:`WRIST_SINGULAR`) a small
-orientation change needs large A4/A6 turns: there the wrist takes :data:`WRIST_STEPS` damped
-least-squares steps on its current axes, and the arm places the TCP exactly for the rotation
-the wrist achieved (position first); :class:`Solution` marks such points ``partial`` when the
-position converged and the orientation error is no larger than at the start.
+from the given joints. The step solves the exact 6×6 system through the spherical-wrist
+structure: referred to the wrist centre (the A5 origin), the arm joints A1–A3 and the wrist
+joints A4–A6 form 3×3 blocks ``[A C; B W]`` with a small coupling C (the identified wrist axes
+pass near the centre), solved in closed form (cofactors) through the Schur complement
+``W − B·A⁻¹·C``. The Jacobian is formed anew at every step, so convergence is quadratic: from
+millimetre and 0.03 rad errors (the KR 210-2 sample) two steps reach 5e-5 mm and 1e-7 rad, where
+the chord variant (Jacobian of q0 reused) needed four. Each point stops once within tolerance;
+only the others iterate on. Near the wrist singularity (|det| of the wrist block, ≈ |sin A5|,
+below :data:`WRIST_SINGULAR`) a small orientation change needs large A4/A6 turns: there the
+wrist takes :data:`WRIST_STEPS` damped least-squares steps on its current axes, and the arm
+places the TCP exactly for the rotation the wrist achieved (position first); :class:`Solution`
+marks such points ``partial`` when the position converged and the orientation error is no
+larger than at the start.
 """
 
 from __future__ import annotations
@@ -29,11 +31,14 @@ from numpy.typing import NDArray
 
 #: Points per chunk: the (3, 4, m) work arrays stay in the L2 cache.
 CHUNK = 4096
-#: |det| of the wrist block (≈ |sin A5|) below which the wrist step is damped least squares,
-#: refreshed every iteration; above it the undamped inverse of the first iteration is reused.
+#: |det| of the wrist block (the Schur complement, ≈ |sin A5|) below which the wrist step is
+#: damped least squares.
 WRIST_SINGULAR = 0.05
 #: Damped wrist steps near the singularity; after them only the arm moves (position first).
 WRIST_STEPS = 3
+#: Largest change of a link angle (rad) in one step for which its cos and sin are updated by
+#: the addition theorem (:func:`_turn`) rather than evaluated anew.
+TURN_MAX = 0.1
 #: Largest damping λ of the wrist block (at A5 = 0); it fades out towards WRIST_SINGULAR.
 WRIST_DAMPING = 0.1
 
@@ -58,10 +63,13 @@ class FastChain:
         self.axes = tuple(int(a) for a in axes)
         self.qi = tuple(int(i) for i in qi)
         self.coeff = np.asarray(coeff, dtype=np.float64)
+        self.icoeff = 1.0 / self.coeff
         self.offset = np.asarray(offset, dtype=np.float64)
         self.theta = np.asarray(theta, dtype=np.float64)
         self.kappa = np.asarray(kappa, dtype=np.float64)
         self.lever_opw = lever_opw  # OPWParameters (for the gravity lever) or None
+        self._turnable = not np.any(self.kappa)  # link angles linear in q
+        self._perm = sorted(self.qi) == list(range(6))
         self.end = np.asarray(end, dtype=np.float64)
         self.endT = np.ascontiguousarray(self.end.T)
 
@@ -82,12 +90,19 @@ class FastChain:
         return A
 
     # -- forward ----------------------------------------------------------------
-    def _frames(self, qT: NDArray[np.float64], keep: bool):
-        """(3, 4, m) TCP block; with ``keep`` also per link the axis (3, m) and origin (3, m)."""
+    def _frames(self, qT: NDArray[np.float64], keep: bool, CS=None):
+        """(3, 4, m) TCP block; with ``keep`` also the joint axes ``Z`` and origins ``O``, each
+        (3, 6, m) (component, link, point): the frame of link k just before its rotation; and the
+        cos and sin (6, m) of the link angles (given as ``CS``, or computed from ``qT``)."""
         m = qT.shape[1]
-        ang = self._angles(qT)
-        C, S = np.cos(ang), np.sin(ang)
-        Z, O = [], []
+        if CS is None:
+            ang = self._angles(qT)
+            CS = np.cos(ang), np.sin(ang)
+        C, S = CS
+        Z = O = None
+        if keep:
+            Z = np.empty((3, 6, m))
+            O = np.empty((3, 6, m))
         # first link: M0 · Rot(axis, angle) from the constants directly
         a = self.axes[0]
         j, l = (a + 1) % 3, (a + 2) % 3
@@ -100,15 +115,15 @@ class FastChain:
         np.multiply.outer(M0[:, l], C[0], out=T[:, l])
         T[:, l] -= np.multiply.outer(M0[:, j], S[0])
         if keep:
-            Z.append(T[:, a])
-            O.append(T[:, 3])
+            Z[:, 0] = M0[:, a, None]
+            O[:, 0] = M0[:, 3, None]
         for k in range(1, 6):
             T = np.matmul(self.MT[k], T)
             a = self.axes[k]
             j, l = (a + 1) % 3, (a + 2) % 3
             if keep:
-                Z.append(T[:, a])
-                O.append(T[:, 3])
+                Z[:, k] = T[:, a]
+                O[:, k] = T[:, 3]
             c, s = C[k], S[k]
             cj, cl = T[:, j], T[:, l]
             u = cj * c
@@ -117,7 +132,7 @@ class FastChain:
             cl -= cj * s
             cj[...] = u
         T = np.matmul(self.endT, T)
-        return T, Z, O
+        return T, Z, O, CS
 
     def fk(self, q: NDArray[np.float64], out: NDArray[np.float64] | None = None, chunk: int = CHUNK) -> NDArray[np.float64]:
         """TCP poses (N, 4, 4) for controller joints (N, 6) rad."""
@@ -128,36 +143,69 @@ class FastChain:
         res[:, 3, 3] = 1.0
         for s in range(0, n, chunk):
             e = min(n, s + chunk)
-            T, _, _ = self._frames(np.ascontiguousarray(q[s:e].T), False)
+            T = self._frames(np.ascontiguousarray(q[s:e].T), False)[0]
             res[s:e, :3, :] = T.transpose(2, 0, 1)
         return res
 
-    def _factors(self, Z, O, wc):
-        """Inverse blocks of the decoupled Jacobian at one pose: ``Ai`` (3, 3, m) maps the wrist-centre
-        displacement to A1–A3, ``Bz`` (3, 3, m) their angular velocity columns, ``Wi`` (3, 3, m) maps
-        the remaining rotation to A4–A6, and ``sing`` (m,) where the wrist is near its singularity
-        (there ``Wi`` is zero: the step is damped least squares, formed every iteration)."""
-        a, b, c = (_cross(Z[k], wc - O[k]) * self.coeff[k] for k in range(3))
-        bc, ca, ab = _cross(b, c), _cross(c, a), _cross(a, b)
-        det = _dot(a, bc)
-        inv = np.divide(1.0, det, out=np.zeros_like(det), where=np.abs(det) > 1e-300)
-        Ai = np.stack([bc, ca, ab]) * inv
-        Bz = np.stack([Z[k] * self.coeff[k] for k in range(3)])
-        z4, z5, z6 = (Z[k] * self.coeff[k] for k in range(3, 6))
-        c56, c64, c45 = _cross(z5, z6), _cross(z6, z4), _cross(z4, z5)
-        dw = _dot(z4, c56)
-        sing = np.abs(dw) < WRIST_SINGULAR
-        Wi = np.stack([c56, c64, c45]) * np.divide(1.0, dw, out=np.zeros_like(dw), where=~sing)
-        return Ai, Bz, Wi, sing
-
     # -- inverse ----------------------------------------------------------------
+    def _step(self, Z, O, p, ep, w, it: int):
+        """The Newton step (6, m) at the current pose, and where the wrist is near its singularity.
+
+        The exact 6 × 6 system, split at the wrist centre ``wc`` (the A5 origin) into 3 × 3
+        blocks ``[A C; B W]`` (A, B: the linear velocity of ``wc`` and the angular velocity from
+        A1–A3; C, W: those from A4–A6; C is small, the wrist axes of the identified chain pass
+        near ``wc``, and its A5 column is zero), solved through the Schur complement
+        ``S = W − B·A⁻¹·C`` in closed form (cofactors). The columns are those of the unit joint
+        axes; the chain's coefficients divide the result. Near the wrist singularity (|det S| <
+        :data:`WRIST_SINGULAR`) the wrist takes a damped least-squares step (none from step
+        :data:`WRIST_STEPS` on) and the arm places the TCP for the rotation it achieves."""
+        wc = O[:, 4]
+        J = _cross(Z, wc[:, None] - O)  # (3, 6, m) linear velocity of wc per unit joint rate
+        B, W = Z[:, :3], Z[:, 3:]
+        Ai = _cross(J[:, [1, 2, 0]], J[:, [2, 0, 1]])  # rows of det(A) · A⁻¹ (component, row)
+        ia = _inv(_dot(J[:, 0], Ai[:, 0]))
+        Ai *= ia
+        v = ep - _cross(w, p - wc)  # wanted linear velocity of wc
+        u = np.einsum("crm,cm->rm", Ai, v)  # A⁻¹ v
+        G = np.einsum("crm,cjm->rjm", Ai, J[:, 3::2])  # A⁻¹ C for the A4 and A6 columns
+        Sm = W.copy()  # Schur complement (component, column); its A5 column is W's
+        Sm[:, ::2] -= np.einsum("crm,rjm->cjm", B, G)
+        Si = _cross(Sm[:, [1, 2, 0]], Sm[:, [2, 0, 1]])
+        ds = _dot(Sm[:, 0], Si[:, 0])
+        sing = np.abs(ds) < WRIST_SINGULAR
+        Si *= np.divide(1.0, ds, out=np.zeros_like(ds), where=~sing)
+        b = w - np.einsum("crm,rm->cm", B, u)
+        dq = np.empty((6,) + u.shape[1:])
+        dq_w = dq[3:]
+        np.einsum("cjm,cm->jm", Si, b, out=dq_w)
+        dq[:3] = u
+        dq[:3] -= np.einsum("rjm,jm->rm", G, dq_w[::2])
+        if sing.any():
+            # near A5 = 0: damped least squares on the current wrist axes; then the arm joints
+            # place the TCP exactly for the rotation the wrist achieves (position first)
+            js = np.flatnonzero(sing)
+            cols = [W[:, k, js] for k in range(3)]
+            fade = np.clip(1.0 - (ds[js] / WRIST_SINGULAR) ** 2, 0.0, 1.0)
+            dqs = _dls(cols, b[:, js], WRIST_DAMPING**2 * fade)
+            if it >= WRIST_STEPS:  # then the wrist stays and the arm finishes the position
+                dqs[:] = 0.0
+            dq_w[:, js] = dqs
+            pj = p[:, js]
+            rot = cols[0] * dqs[0] + cols[1] * dqs[1] + cols[2] * dqs[2]
+            arm = [_cross(Z[:, k, js], pj - O[:, k, js]) for k in range(3)]
+            dq[:3, js] = _solve3(arm, ep[:, js] - _cross(rot, pj - wc[:, js]))
+        dq *= self.icoeff[:, None]
+        return dq, sing
+
     def solve(self, target: NDArray[np.float64], q0: NDArray[np.float64], *, target_tool: NDArray[np.float64] | None = None,
-              tol_mm: float = 1e-4, tol_rad: float = 1e-6, max_iter: int = 10, chunk: int = CHUNK):
+              tol_mm: float = 1e-4, tol_rad: float = 1e-6, max_iter: int = 10, chunk: int | None = None):
         """Joints (N, 6) whose TCP pose is ``target`` (N, 4, 4), by Newton from ``q0`` (N, 6).
 
         With ``target_tool`` (4, 4), ``target`` holds flange poses and the TCP target is
-        ``target · target_tool`` (formed per chunk). Returns a :class:`Solution`.
+        ``target · target_tool`` (formed per chunk). Each point stops once within ``tol_mm`` and
+        ``tol_rad``; only the others iterate on. Returns a :class:`Solution`.
         """
+        chunk = chunk or CHUNK
         toolT = None if target_tool is None else np.ascontiguousarray(np.asarray(target_tool, dtype=np.float64).T)
         target = np.asarray(target, dtype=np.float64)
         q0 = np.asarray(q0, dtype=np.float64)
@@ -168,31 +216,30 @@ class FastChain:
         rr = np.empty(n)
         rr0 = np.empty(n)
         near = np.zeros(n, dtype=bool)
+        qi = list(self.qi)
         for s in range(0, n, chunk):
             e = min(n, s + chunk)
             qc = np.ascontiguousarray(q0[s:e].T)  # (6, m): the chunk's result
             blk = np.ascontiguousarray(target[s:e, :3, :].transpose(1, 2, 0))  # (3, 4, m)
             if toolT is not None:
                 blk = np.matmul(toolT, blk)
-            pt = np.ascontiguousarray(blk[:, 3])  # (3, m)
-            Rt = np.ascontiguousarray(blk[:, :3])  # (3, 3, m)
+            pt = blk[:, 3]  # (3, m)
+            Rt = blk[:, :3]  # (3, 3, m)
             idx = None  # indices of the points still iterating (None: all)
             qT = qc.copy()
+            CS = None
             for it in range(max_iter + 1):
-                T, Z, O = self._frames(qT, True)
+                # after two steps nearly every point has converged (quadratic convergence): that
+                # check needs the pose only; the axes follow for the points that go on
+                T, Z, O, CS = self._frames(qT, it != 2, CS)
                 p = T[:, 3]
                 ep = pt - p
-                R = T[:, :3]
-                # w = vee(Rt·Rᵀ − R·Rtᵀ) / 2, the world-frame rotation that takes R to Rt (small)
-                d01 = Rt[0, 0] * R[1, 0] + Rt[0, 1] * R[1, 1] + Rt[0, 2] * R[1, 2]
-                d10 = Rt[1, 0] * R[0, 0] + Rt[1, 1] * R[0, 1] + Rt[1, 2] * R[0, 2]
-                d02 = Rt[0, 0] * R[2, 0] + Rt[0, 1] * R[2, 1] + Rt[0, 2] * R[2, 2]
-                d20 = Rt[2, 0] * R[0, 0] + Rt[2, 1] * R[0, 1] + Rt[2, 2] * R[0, 2]
-                d12 = Rt[1, 0] * R[2, 0] + Rt[1, 1] * R[2, 1] + Rt[1, 2] * R[2, 2]
-                d21 = Rt[2, 0] * R[1, 0] + Rt[2, 1] * R[1, 1] + Rt[2, 2] * R[1, 2]
-                w = np.stack([d21 - d12, d02 - d20, d10 - d01]) * 0.5
-                ne = np.sqrt(ep[0] ** 2 + ep[1] ** 2 + ep[2] ** 2)
-                nw = np.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
+                # w = vee(Rt·Rᵀ − R·Rtᵀ) / 2 = Σ_k r_k × t_k / 2 over the columns: the world-frame
+                # rotation that takes R to Rt (small)
+                w = _cross(T[:, :3], Rt).sum(axis=1)
+                w *= 0.5
+                ne = np.sqrt(_dot(ep, ep))
+                nw = np.sqrt(_dot(w, w))
                 done = (ne < tol_mm) & (nw < tol_rad)
                 sel = slice(None) if idx is None else idx
                 rp[s:e][sel] = ne
@@ -203,44 +250,73 @@ class FastChain:
                     rr0[s:e] = nw
                 if it == max_iter or done.all():
                     break
-                wc = O[4]
-                if it == 0:  # factorize once (chord Newton): the Jacobian moves by O(|dq|) ≈ 1e-3
-                    Ai, Bz, Wi, sing = self._factors(Z, O, wc)
-                    near[s:e] = sing
-                v = ep - _cross(w, p - wc)
-                dq_arm = Ai[:, 0] * v[0] + Ai[:, 1] * v[1] + Ai[:, 2] * v[2]
-                b = w - (Bz[0] * dq_arm[0] + Bz[1] * dq_arm[1] + Bz[2] * dq_arm[2])
-                dq_w = Wi[:, 0] * b[0] + Wi[:, 1] * b[1] + Wi[:, 2] * b[2]
-                if sing.any():
-                    # near A5 = 0: damped least squares on the current wrist axes; then the arm
-                    # joints place the TCP exactly for the rotation the wrist achieves (position first)
-                    js = np.flatnonzero(sing)
-                    cols = [Z[k][:, js] * self.coeff[k] for k in range(3, 6)]
-                    dw = _dot(cols[0], _cross(cols[1], cols[2]))
-                    fade = np.clip(1.0 - (dw / WRIST_SINGULAR) ** 2, 0.0, 1.0)
-                    dqs = _dls(cols, b[:, js], WRIST_DAMPING**2 * fade)
-                    if it >= WRIST_STEPS:  # then the wrist stays and the arm finishes the position
-                        dqs[:] = 0.0
-                    dq_w[:, js] = dqs
-                    pj = p[:, js]
-                    rot = cols[0] * dqs[0] + cols[1] * dqs[1] + cols[2] * dqs[2]
-                    arm = [_cross(Z[k][:, js], pj - O[k][:, js]) * self.coeff[k] for k in range(3)]
-                    dq_arm[:, js] = _solve3(arm, ep[:, js] - _cross(rot, pj - wc[:, js]))
-                for k in range(3):
-                    qT[self.qi[k]] += dq_arm[k]
-                    qT[self.qi[k + 3]] += dq_w[k]
                 if done.any():  # carry on with the points not yet converged only
                     keep = ~done
                     idx = np.flatnonzero(keep) if idx is None else idx[keep]
                     qT, pt, Rt = qT[:, keep], pt[:, keep], Rt[:, :, keep]
-                    Ai, Bz, Wi, sing = Ai[:, :, keep], Bz[:, :, keep], Wi[:, :, keep], sing[keep]
+                    p, ep, w = p[:, keep], ep[:, keep], w[:, keep]
+                    CS = CS[0][:, keep], CS[1][:, keep]
+                    if Z is not None:
+                        Z, O = Z[:, :, keep], O[:, :, keep]
+                if Z is None:
+                    _, Z, O, _ = self._frames(qT, True, CS)
+                dq, sing = self._step(Z, O, p, ep, w, it)
+                if it == 0:
+                    near[s:e] = sing
+                if self._perm:
+                    qT[qi] += dq
+                else:
+                    for k in range(6):
+                        qT[qi[k]] += dq[k]
+                # the link angles move by coeff · dq (without compliance): turn their cos and sin
+                # instead of evaluating them anew
+                d = dq * self.coeff[:, None] if self._turnable else None
+                CS = _turn(CS[0], CS[1], d) if d is not None and np.abs(d).max(initial=0.0) <= TURN_MAX else None
             q_out[s:e] = qc.T
         partial = near & ~conv & (rp < tol_mm) & (rr <= rr0)
         return Solution(q_out, conv, rp, rr, partial)
 
 
+def _inv(det):
+    return np.divide(1.0, det, out=np.zeros_like(det), where=np.abs(det) > 1e-300)
+
+
 def _cross(a, b):
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    """a × b over the first axis (3, ...), broadcasting the rest."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    t = np.empty(out.shape[1:])
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(a[j], b[k], out=out[i])
+        np.multiply(a[k], b[j], out=t)
+        out[i] -= t
+    return out
+
+
+def _turn(C, S, d):
+    """cos and sin of the angles turned by ``d`` (|d| ≤ :data:`TURN_MAX`), from their cos ``C``
+    and sin ``S``: the addition theorem with the Taylor series of cos d and sin d to d⁸ and d⁷
+    (truncation below 3e-15 at |d| = 0.1)."""
+    d2 = d * d
+    cd = d2 * (1.0 / 40320.0)
+    cd -= 1.0 / 720.0
+    cd *= d2
+    cd += 1.0 / 24.0
+    cd *= d2
+    cd -= 0.5
+    cd *= d2
+    cd += 1.0
+    sd = d2 * (-1.0 / 5040.0)
+    sd += 1.0 / 120.0
+    sd *= d2
+    sd -= 1.0 / 6.0
+    sd *= d2
+    sd += 1.0
+    sd *= d
+    Cn = C * cd
+    Cn -= S * sd
+    S = S * cd
+    S += C * sd
+    return Cn, S
 
 
 def _dot(a, b):
