@@ -92,8 +92,10 @@ def all_solutions(robot, toolpath: Toolpath, start: int = 0, stop: int | None = 
     their S allows, NaN elsewhere."""
     stop = len(toolpath) if stop is None else stop
     k = robot.n_branches
-    sol = np.full((stop - start, k, robot.n_axes), np.nan)
     joint = (toolpath.is_joint if is_joint is None else is_joint)[start:stop]
+    if not joint.any():
+        return robot.ik(toolpath.flange2robot[start:stop])
+    sol = np.full((stop - start, k, robot.n_axes), np.nan)
     cart = ~joint
     if cart.any():
         sol[cart] = robot.ik(toolpath.flange2robot[start:stop][cart])
@@ -182,16 +184,28 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         head = start_at < 0
         if pair:
             before = np.concatenate([raw[:1] if a == 0 else prev_raw[None], raw[:-1]])  # the previous point
-            swap = np.zeros((c, nb), dtype=np.int64)
             same = _wrapped_distance(raw, before)
-            swap_d = _wrapped_distance(raw[:, partner], before)
-            swap[:] = swap_d < same
+            # the partner is only nearer where its A5 alone is nearer (one joint of the six):
+            # away from A5 = 0 nothing swaps and the full distance is not needed
+            d5 = raw[:, partner, 4] - before[:, :, 4]
+            d5 = np.abs(d5 - TWO_PI * np.rint(d5 / TWO_PI))
+            maybe = d5 < same  # NaN compares False: no swap there, as the full distance gives
+            swap = np.zeros((c, nb), dtype=np.int64)
+            if maybe.any():
+                rows_m = np.flatnonzero(maybe.any(axis=1))
+                swap[rows_m] = _wrapped_distance(raw[rows_m][:, partner], before[rows_m]) < same[rows_m]
             swap[is_start] = 0  # a chain starts on its own branch
-            csum = np.cumsum(swap, axis=0)
-            base = np.where(head[:, None], -(prev_parity if prev_parity is not None else 0), csum[np.maximum(start_at, 0)])
-            parity = (csum - base) % 2
-            idx = np.where(parity == 1, partner[None, :], columns[None, :])
-            tracked = np.take_along_axis(raw, idx[:, :, None], axis=1)
+            carried = prev_parity if prev_parity is not None else np.zeros(nb, dtype=np.int64)
+            if not swap.any() and not (carried.any() and head.any()):
+                parity = np.zeros((c, nb), dtype=np.int64)
+                idx = np.broadcast_to(columns, (c, nb))
+                tracked = raw
+            else:
+                csum = np.cumsum(swap, axis=0)
+                base = np.where(head[:, None], -carried, csum[np.maximum(start_at, 0)])
+                parity = (csum - base) % 2
+                idx = np.where(parity == 1, partner[None, :], columns[None, :])
+                tracked = np.take_along_axis(raw, idx[:, :, None], axis=1)
             prev_parity = parity[-1].copy()
         else:
             idx = np.broadcast_to(columns, (c, nb))
