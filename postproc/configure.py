@@ -215,7 +215,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         isfin = np.isfinite(tracked)
         fin = isfin.all(axis=2)
         finite[a:b] = fin
-        filled = np.where(isfin, tracked, 0.0)
+        filled = tracked if fin.all() else np.where(isfin, tracked, 0.0)
         # unwrapped = filled + 2π·turns, the turns an integer count summed along the chain
         # (exact, so the result does not depend on where chunks end)
         d = np.empty_like(filled)
@@ -228,12 +228,17 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         d -= TWO_PI * r
         d[is_start] = 0.0
         r[is_start] = 0.0
-        turns = np.cumsum(-r, axis=0)
-        # each chain starts at the solver's value (0 turns); the head continues the previous chunk
-        turns -= np.where(head[:, None, None], -(prev_turns if prev_turns is not None else 0.0), turns[np.maximum(start_at, 0)])
-        unwrapped = filled + TWO_PI * turns
+        carried_turns = prev_turns if prev_turns is not None else np.zeros((nb, nax))
+        if not r.any() and not (head.any() and carried_turns.any()):
+            unwrapped = filled  # no turn anywhere in this chunk (the common case)
+            prev_turns = np.zeros((nb, nax))
+        else:
+            turns = np.cumsum(-r, axis=0)
+            # each chain starts at the solver's value (0 turns); the head continues the previous chunk
+            turns -= np.where(head[:, None, None], -carried_turns, turns[np.maximum(start_at, 0)])
+            unwrapped = filled + TWO_PI * turns
+            prev_turns = turns[-1].copy()
         prev_filled = filled[-1].copy()
-        prev_turns = turns[-1].copy()
 
         stepj = np.abs(d)
         stepj[~fin] = 0.0
