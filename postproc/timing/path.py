@@ -38,6 +38,10 @@ MAX_STEP_RAD = math.radians(2.0)
 #: a densified motion whose steps stay above this (rad) at the finest split is left to joint interpolation
 FLIP_RAD = math.radians(30.0)
 MAX_SPLIT = 4096
+#: a point interval this many times longer than its neighbours is split (:func:`split_long`)
+LONG_RATIO = 2.0
+#: a re-parameterization that leaves more than this share of the speed deviation is the last
+REPARAM_STALL = 0.8
 
 
 # ---------------------------------------------------------------------------
@@ -266,6 +270,52 @@ def densify(robot, Q, P, t, cartesian, aux, tol_mm, tol_rad, max_step_rad=MAX_ST
     return DensePoints(qd, pd, owner, original, np.asarray(sorted(fallback), np.int64))
 
 
+def split_long(robot, dense: DensePoints, t: np.ndarray, run_of: np.ndarray, ratio: float = LONG_RATIO,
+               max_parts: int = MAX_SPLIT) -> DensePoints:
+    """Split point intervals more than ``ratio`` times longer (chord metric) than the longer of
+    their neighbours in the same run into parts of about ``ratio`` times that neighbour, by
+    joint interpolation (within a quarter of the tolerance of a Cartesian motion's line: the
+    densification saw to that). Without points inside it, a long interval next to dense ones
+    is the continuation of their cubic (not-a-knot ends, C2 joins): the decimation's check at
+    the points cannot see the spline leave the path there (a 7 mm LIN after 0.8 mm steps was
+    2.4 mm off its line, and the arc-length re-parameterization made it metres)."""
+    q, p = dense.q, dense.p
+    M = q.shape[0]
+    if M < 3:
+        return dense
+    dp = np.diff(p, axis=0)
+    dq = np.diff(q, axis=0)
+    step = np.sqrt(np.einsum("mi,mi->m", dp, dp) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", dq, dq))
+    step[run_of[1:] != run_of[:-1]] = 0.0
+    ref = np.maximum(np.r_[0.0, step[:-1]], np.r_[step[1:], 0.0])
+    long_ = (ref > 0) & (step > ratio * ref)
+    if not long_.any():
+        return dense
+    iv = np.flatnonzero(long_)
+    parts = np.minimum(np.ceil(step[iv] / (ratio * ref[iv])), max_parts).astype(np.int64)
+    extra = parts - 1
+    counts = np.zeros(M, np.int64)
+    counts[iv] = extra
+    pos = np.arange(M) + np.r_[0, np.cumsum(counts)[:-1]]  # new index of every old point
+    total = M + int(extra.sum())
+    rep = np.repeat(np.arange(iv.size), extra)
+    first = np.r_[0, np.cumsum(extra)[:-1]]
+    j = np.arange(rep.size) - first[rep] + 1
+    f = (j / parts[rep])[:, None]
+    a = iv[rep]
+    q_new = q[a] + f * (q[a + 1] - q[a])
+    Q = np.empty((total, q.shape[1]))
+    P = np.empty((total, 3))
+    owner = np.empty(total, np.int64)
+    original = np.zeros(total, bool)
+    Q[pos], P[pos], owner[pos], original[pos] = q, p, dense.owner, dense.original
+    at = pos[a] + j
+    Q[at] = q_new
+    P[at] = tcp_positions_of(robot, q_new, t)
+    owner[at] = dense.owner[a + 1]
+    return DensePoints(Q, P, owner, original, dense.fallback)
+
+
 def _solve_motions(robot, Q, P, quat, t, aux, j, k):
     """IK of the k−1 intermediate poses of each motion j; per motion the best branch.
 
@@ -344,6 +394,15 @@ def _intervals(keep: np.ndarray, last: np.ndarray) -> np.ndarray:
     return k
 
 
+def _interval_sums(k: np.ndarray, w: np.ndarray, K: int) -> np.ndarray:
+    """Σ of the rows of ``w`` (M, ...) per interval ``k`` (M,) nondecreasing: (K, ...)."""
+    out = np.zeros((K,) + w.shape[1:])
+    if k.size:
+        bd = np.r_[0, np.flatnonzero(k[1:] != k[:-1]) + 1]
+        out[k[bd]] = np.add.reduceat(w, bd, axis=0)
+    return out
+
+
 def _smooth(u, q, idx, qk, fixed, kstarts, k, iters: int):
     """Move the free knot values towards a least-squares fit of all points: each knot by the
     mean residual of the points around it, weighted by its hat function (Jacobi steps)."""
@@ -351,16 +410,22 @@ def _smooth(u, q, idx, qk, fixed, kstarts, k, iters: int):
     if iters <= 0 or not (~fixed).any():
         return qk
     uk = u[idx]
-    wr = (u - uk[k]) / (uk[k + 1] - uk[k])
+    ukk = uk.take(k)
+    wr = (u - ukk) / (uk.take(k + 1) - ukk)
     wl = 1.0 - wr
-    den = np.bincount(k, wl, K) + np.bincount(k + 1, wr, K)
-    free = ~fixed & (den > 0)
+    den = _interval_sums(k, wl, K)
+    den[1:] += _interval_sums(k, wr, K)[:-1]
+    free = np.flatnonzero(~fixed & (den > 0))
+    inv = 1.0 / den[free]
     for _ in range(iters):
         c = fit_many(uk, qk, kstarts)
-        e = eval_pieces(uk, c, k, u) - q
-        for j in range(q.shape[1]):
-            num = np.bincount(k, wl * e[:, j], K) + np.bincount(k + 1, wr * e[:, j], K)
-            qk[free, j] -= num[free] / den[free]
+        e = eval_pieces(uk, c, k, u)
+        e -= q
+        we = e * wl[:, None]
+        num = _interval_sums(k, we, K)
+        np.subtract(e, we, out=e)  # wr·e
+        num[1:] += _interval_sums(k, e, K)[:-1]
+        qk[free] -= num[free] * inv[:, None]
     return qk
 
 
@@ -438,6 +503,8 @@ def decimate_many(
     dev_r = np.zeros(R)
     rounds_r = np.zeros(R, np.int64)
     reparam = np.zeros(R, np.int64)
+    dev_prev = np.full(R, np.inf)
+    cached = None
     u = u.copy()
     values = qa.copy()
     active = sizes > 2
@@ -447,8 +514,14 @@ def decimate_many(
             break
         rounds_r[runs] = rounds
         whole = runs.size == R
-        sel = slice(None) if whole else np.repeat(active, sizes)
-        us, qs, Js, ks, rs = u[sel], qa[sel], J[sel], keep[sel], rid[sel]
+        sel = slice(None) if whole else np.flatnonzero(np.repeat(active, sizes))
+        if whole:
+            us, qs, Js, ks, rs = u, qa, J, keep.copy(), rid
+        else:
+            us, ks, rs = u.take(sel), keep.take(sel), rid.take(sel)
+            if cached is None or not np.array_equal(cached[0], runs):  # the same runs as the round before: same copies
+                cached = (runs, qa.take(sel, axis=0), J.take(sel, axis=0))
+            qs, Js = cached[1], cached[2]
         sz = sizes[runs]
         st = np.r_[0, np.cumsum(sz)]
         lst = st[1:] - 1
@@ -459,24 +532,25 @@ def decimate_many(
         fixed[kst[:-1]] = True
         fixed[kst[1:] - 1] = True
         k = _intervals(ks, lst)
-        vals = values[sel]
+        vals = values if whole else values.take(sel, axis=0)
         qk = _smooth(us, qs, idx, vals[idx].copy(), fixed, kst, k, smooth_iters)
         vals[idx] = qk
         uk = us[idx]
         c = fit_many(uk, qk, kst)
-        e = eval_pieces(uk, c, k, us) - qs
-        d = eval_pieces(uk, c, k, us, 1)
-        xi = np.einsum("mij,mj->mi", Js, e[:, :n])
-        eta = np.einsum("mij,mj->mi", Js, d[:, :n])
+        e, d = _value_and_slope(uk, c, k, us)
+        e -= qs
+        xi = np.einsum("mij,mj->mi", Js, e[:, :n], optimize=True)
+        eta = np.einsum("mij,mj->mi", Js, d[:, :n], optimize=True)
         den = np.einsum("mi,mi,i->m", eta, eta, w2)
         alpha = np.einsum("mi,mi,i->m", xi, eta, w2) / np.where(den > 0, den, 1.0)
-        r = xi - alpha[:, None] * eta
-        ej = e - alpha[:, None] * d
-        parts = [np.linalg.norm(r[:, :3], axis=1) / tol_mm, np.linalg.norm(r[:, 3:], axis=1) / tol_rad,
-                 np.abs(ej[:, :n]).max(axis=1) / jtol]
-        if etol.size:
-            parts.append((np.abs(ej[:, n:]) / etol).max(axis=1))
-        ratio = np.maximum.reduce(parts)
+        xi -= alpha[:, None] * eta  # r: the error normal to the path
+        e -= alpha[:, None] * d  # ej
+        ratio = np.sqrt(np.einsum("mi,mi->m", xi[:, :3], xi[:, :3])) * (1.0 / tol_mm)
+        np.maximum(ratio, np.sqrt(np.einsum("mi,mi->m", xi[:, 3:], xi[:, 3:])) * (1.0 / tol_rad), out=ratio)
+        for j in range(n):
+            np.maximum(ratio, np.abs(e[:, j]) * (1.0 / jtol), out=ratio)
+        for j in range(etol.size):
+            np.maximum(ratio, np.abs(e[:, n + j]) * (1.0 / etol[j]), out=ratio)
         free_ratio = np.where(ks, 0.0, ratio)
         mx = np.maximum.reduceat(ratio, idx)
         mx_free = np.maximum.reduceat(free_ratio, idx)
@@ -499,7 +573,11 @@ def decimate_many(
         dev = np.maximum.reduceat(np.abs(speed - 1.0), st[:-1])
         ok = ~bad_run
         dev_r[runs[ok]] = dev[ok]
-        done = ok & ((dev <= uniform_tol) | (reparam[runs] >= max_reparam))
+        # done when uniform, or when re-parameterizing no longer helps (the deviation left is
+        # the points' own: rounding of CAM coordinates, uneven steps)
+        stalled = (reparam[runs] > 0) & (dev > REPARAM_STALL * dev_prev[runs])
+        done = ok & ((dev <= uniform_tol) | (reparam[runs] >= max_reparam) | stalled)
+        dev_prev[runs[ok]] = dev[ok]
         again = ok & ~done
         if again.any():
             reparam[runs[again]] += 1
@@ -582,6 +660,28 @@ def fit_many(x: np.ndarray, y: np.ndarray, starts: np.ndarray) -> np.ndarray:
     c[2, j] = m[j]
     c[3, j] = y[j]
     return c
+
+
+def _value_and_slope(x: np.ndarray, c: np.ndarray, k: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Values and first derivatives (m, n) of the cubic pieces (:func:`eval_pieces`, orders 0
+    and 1, sharing the gathers)."""
+    d = (s - x.take(k))[:, None]
+    c0 = c[0].take(k, axis=0)
+    c1 = c[1].take(k, axis=0)
+    c2 = c[2].take(k, axis=0)
+    v = c0 * d
+    v += c1
+    v *= d
+    v += c2
+    v *= d
+    v += c[3].take(k, axis=0)
+    c0 *= 3.0
+    c0 *= d
+    c1 *= 2.0
+    c0 += c1
+    c0 *= d
+    c0 += c2
+    return v, c0
 
 
 def eval_pieces(x: np.ndarray, c: np.ndarray, k: np.ndarray, s: np.ndarray, order: int = 0) -> np.ndarray:

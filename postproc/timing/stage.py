@@ -455,6 +455,8 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         cartc[st[:-1]] = False
         dense = pathmod.densify(robot, q, p, t, cartc, aux[gidx], tol_mm, tol_rad)
         own = np.searchsorted(st, dense.owner, side="right") - 1  # run (in rr) of every dense point
+        dense = pathmod.split_long(robot, dense, t, own)
+        own = np.searchsorted(st, dense.owner, side="right") - 1
         pos_orig = np.flatnonzero(dense.original)
         dfirst, dlast = pos_orig[st[:-1]], pos_orig[st[1:] - 1]
         dp = np.diff(dense.p, axis=0)

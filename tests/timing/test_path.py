@@ -160,3 +160,36 @@ def test_tool_offsets_are_recovered_from_joints_and_tcp():
     q = np.deg2rad([[0, -60, 100, 10, 40, 20], [30, -50, 90, -20, 60, 5]])
     t = pm.tool_offsets(r, q, tcp_of(r, q))
     assert t == pytest.approx(np.tile(TOOL_T, (2, 1)), abs=1e-9)
+
+
+def test_a_long_motion_after_dense_points_stays_on_its_line():
+    """An arc of 0.8 mm steps, then one 7 mm LIN (as at the end of samples/gcode/demo_part.ngc):
+    without points inside it the long interval was the continuation of the dense part's cubic
+    (2.4 mm off its line, and the arc-length re-parameterization stretched it to a 313 s
+    motion). It is split into parts of about twice its neighbour's length: the TCP stays near
+    its line and the motion takes about its length over the speed."""
+    r = robot()
+    q0 = np.deg2rad([0, -60, 95, 0, 55, 0])
+    T0 = r.fk(q0) @ TOOL
+    th = np.linspace(0.0, np.pi / 2, 21)
+    arc = np.c_[10.0 * np.sin(th), 10.0 - 10.0 * np.cos(th), np.zeros_like(th)]  # 15.7 mm, 0.785 mm steps
+    end = arc[-1] + np.array([5.0, 5.0, 0.0])  # a LIN of 7.07 mm at 45° to the arc's end tangent
+    pts = np.r_[arc, end[None]]
+    poses = np.repeat(T0[None], len(pts), axis=0)
+    poses[:, :3, 3] += pts
+    q = joints_along(r, poses, q0)
+    P = poses[:, :3, 3].copy()
+    v = 0.015
+    res = time_parameterize(r, q, **cp_args(q, P, v))
+    assert res.verification.passed, res.message
+    seg = next(s for s in res.trajectory.segments if s.kind == "cp")
+    s_end = np.linspace(seg.point_s[-2], seg.point_s[-1], 200)
+    tcp = pm.tcp_positions_of(r, seg.spline(s_end)[:, :6], TOOL_T)
+    a, b = P[-2], P[-1]
+    d = (b - a) / np.linalg.norm(b - a)
+    off = np.linalg.norm(np.cross(tcp - a, d), axis=1)
+    assert off.max() < 0.25  # the spline rounds the 45° bend (not a corner), it does not wander
+    dt = res.time_s[-1] - res.time_s[-2]
+    assert dt < 2.0 * np.linalg.norm(b - a) / (v * 1000.0)  # the stop included
+    assert pm.split_long(r, pm.DensePoints(q, P, np.arange(len(q)), np.ones(len(q), bool), np.zeros(0, np.int64)),
+                         TOOL_T, np.zeros(len(q), np.int64)).q.shape[0] == len(q) + 4  # 7.07 mm in 5 parts
