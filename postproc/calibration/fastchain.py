@@ -262,7 +262,7 @@ class FastChain:
                     _, Z, O, _ = self._frames(qT, True, CS)
                 dq, sing = self._step(Z, O, p, ep, w, it)
                 if it == 0:
-                    near[s:e] = sing
+                    near[s:e][slice(None) if idx is None else idx] = sing
                 if self._perm:
                     qT[qi] += dq
                 else:

@@ -162,3 +162,69 @@ def test_wrong_robot_and_bad_shapes(comet):
     with pytest.raises(InputError, match="tool2flange"):
         compensate(cal, comet.robot, np.broadcast_to(np.eye(4), (2, 4, 4)), np.zeros((2, 6)),
                    tool2flange=np.zeros((3, 4, 4)))
+
+
+def test_newton_converges_in_two_steps_and_points_stop_when_converged(comet):
+    """The exact Jacobian at every step: quadratic convergence from millimetre errors; points already
+    on target at the nominal joints (here mixed into the chunk with others, some near A5 = 0) stop
+    there and keep those joints."""
+    robot, cal = comet.robot, _calibration(comet)
+    g = cal.geometric
+    tool = tool_transform()
+    fc = chain_for(g.model, g.values, tool)
+    q0 = sim.sample_joints(robot, 600, cube=CUBE, tool2flange=tool, seed=21)
+    q0[::7, 4] = np.deg2rad(0.5)
+    target = robot.fk(q0) @ tool
+    on = np.zeros(len(q0), dtype=bool)
+    on[::3] = True
+    target[on] = fc.fk(q0[on])  # the identified model already reaches these at q0
+    sol = fc.solve(target, q0, max_iter=2)
+    far = ~on & (np.abs(np.sin(q0[:, 4])) > 0.1)
+    assert sol.converged[far].all(), sol.residual_mm[far].max()
+    assert sol.converged[on].all() and np.array_equal(sol.q[on], q0[on])
+    full = fc.solve(target, q0)
+    assert (full.converged | full.partial).all()
+    assert full.residual_mm.max() < 1e-4 and np.median(full.residual_mm[~on]) < 1e-6  # a third step, when taken, lands far inside
+
+
+def test_a_table_of_tools_with_an_index_gives_the_same_as_per_point_tools(comet):
+    robot, cal = comet.robot, _calibration(comet)
+    table = np.stack([tool_transform(), transform(rotation_from_abc(np.deg2rad([0, 30, 0])), [10.0, 0.0, 220.0])])
+    q0 = sim.sample_joints(robot, 90, cube=CUBE, tool2flange=table[0], seed=8)
+    F = robot.fk(q0)
+    ids = (np.arange(len(q0)) // 7) % 2
+    a = compensate(cal, robot, F, q0, tool2flange=table, tool_index=ids)
+    b = compensate(cal, robot, F, q0, tool2flange=table[ids])
+    assert a.ok.all()
+    for f in ("flange2robot_cmd", "joints_cmd", "correction_mm", "codes", "warnings", "residual_mm"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    with pytest.raises(InputError, match="tool_index"):
+        compensate(cal, robot, F, q0, tool2flange=table, tool_index=ids + 1)
+    with pytest.raises(InputError, match="tool_index"):
+        compensate(cal, robot, F, q0, tool2flange=table, tool_index=ids[:-1])
+
+
+def test_memory_beyond_the_outputs_is_bounded(comet):
+    """Blocks through every step: the temporaries do not grow with N (a few blocks' worth)."""
+    import tracemalloc
+
+    from postproc.calibration.compensate import BLOCK
+
+    robot, cal = comet.robot, _calibration(comet)
+    tool = tool_transform()
+    base = sim.sample_joints(robot, 2000, cube=CUBE, tool2flange=tool, seed=4)
+    n = 6 * BLOCK
+    q0 = np.tile(base, (n // len(base) + 1, 1))[:n]
+    F = robot.fk(q0)
+    tools = np.broadcast_to(tool, (n, 4, 4))
+    tracemalloc.start()
+    try:
+        start = tracemalloc.get_traced_memory()[0]
+        c = compensate(cal, robot, F, q0, tool2flange=tools)
+        kept, peak = (v - start for v in tracemalloc.get_traced_memory())
+    finally:
+        tracemalloc.stop()
+    assert c.ok.all()
+    outputs = n * (16 + 6 + 3) * 8 + n * (1 + 2 + 2)
+    assert kept <= outputs * 1.1 + 1e6
+    assert peak - kept < 40e6, (peak - kept) / 1e6  # 6 blocks of 32,768 points
