@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from postproc.errors import InputError
+from postproc.timing import kernels
 from postproc.timing import path as pathmod
 from postproc.timing import toppra_adapter
 from postproc.timing import verify as verifymod
@@ -50,7 +51,6 @@ class _Run:
     knots: np.ndarray
     knot_cap: np.ndarray  # (K−1,) mm/s, already lowered by the TCP margin
     point_s: np.ndarray  # (m,) the run's points
-    J_points: np.ndarray  # (m, 6, n) Jacobian at the run's points (TCP)
     q_points: np.ndarray
     grid: np.ndarray
     bounds: toppra_adapter.Bounds | None = None
@@ -345,7 +345,7 @@ def time_parameterize(
     for k, run in runs.items():
         seg = traj.segments[k]
         q1 = run.spline(run.point_s, 1)[:, :n]
-        p1 = np.linalg.norm(np.einsum("mij,mj->mi", run.J_points[:, :3, :], q1), axis=1)
+        p1 = kernels.tcp_speed(robot, run.q_points.T, q1.T, run.tool_t)  # ‖J_v q′‖ at the points' joints
         prof_v[run.first : run.last + 1] = p1 * seg.speed_at(run.point_s) / 1000.0
     limited_lines = tuple(sorted(set(L[limited].tolist())))
     notes = []
@@ -486,7 +486,7 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         for k in np.flatnonzero(~moving):
             a, b = int(A[rr[k]]), int(B[rr[k]])
             fl = tuple(int(gidx[j]) for j in dense.fallback[fb_run == k])
-            out[rr[k]] = _Run(a, b, int(tid), t, None, np.zeros(1), np.zeros(0), np.zeros(b - a + 1), np.zeros((b - a + 1, 6, n)),
+            out[rr[k]] = _Run(a, b, int(tid), t, None, np.zeros(1), np.zeros(0), np.zeros(b - a + 1),
                               Q[a : b + 1], np.zeros(1), dense_count=int(dcount[k]), fallback_lines=fl)
         if not moving.any():
             continue
@@ -534,7 +534,7 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
             po = pos_orig[st[k] : st[k + 1]]
             point_s = np.minimum(u2[ui_of[po]] / tot[j], 1.0)
             fl = tuple(int(gidx[x]) for x in dense.fallback[fb_run == k])
-            out[r] = _Run(a, b, int(tid), t, spline, knots, kcap[ka + 1 : kb], point_s, J[ui_of[po]], Q[a : b + 1],
+            out[r] = _Run(a, b, int(tid), t, spline, knots, kcap[ka + 1 : kb], point_s, Q[a : b + 1],
                           make_grid(knots, per_knot, min_iv), knots_count=int(kb - ka), dense_count=int(dcount[k]), fallback_lines=fl)
     return out  # type: ignore[return-value]
 
