@@ -38,6 +38,8 @@ MAX_STEP_RAD = math.radians(2.0)
 #: a densified motion whose steps stay above this (rad) at the finest split is left to joint interpolation
 FLIP_RAD = math.radians(30.0)
 MAX_SPLIT = 4096
+#: motions whose chord the densification checks at once
+CHECK_BLOCK = 65536
 #: a point interval this many times longer than its neighbours is split (:func:`split_long`)
 LONG_RATIO = 2.0
 #: a re-parameterization that leaves more than this share of the speed deviation is the last
@@ -202,18 +204,19 @@ def densify(robot, Q, P, t, cartesian, aux, tol_mm, tol_rad, max_step_rad=MAX_ST
     j = np.flatnonzero(cartesian[1:]) + 1  # motions into j
     if j.size == 0:
         return ident
-    T = robot.fk(Q)
-    R = T[:, :3, :3]
-    quat = quat_from_rot(R)
-    # chord check at the joint midpoint
-    qm = 0.5 * (Q[j - 1] + Q[j])
-    Tm = robot.fk(qm)
-    pm = Tm[:, :3, 3] + Tm[:, :3, :3] @ t
-    half = np.full(j.size, 0.5)
-    target = arc_points(P[j - 1], aux[j], P[j], half)
-    dev = np.linalg.norm(pm - target, axis=1)
-    Rt = rot_from_quat(slerp(quat[j - 1], quat[j], half))
-    odev = rotation_angle(Tm[:, :3, :3], Rt)
+    quat = np.concatenate([quat_from_rot(robot.fk(Q[a : a + CHECK_BLOCK])[:, :3, :3]) for a in range(0, M, CHECK_BLOCK)])
+    # chord check at the joint midpoint, in blocks (bounded temporaries on long runs)
+    dev = np.empty(j.size)
+    odev = np.empty(j.size)
+    for a in range(0, j.size, CHECK_BLOCK):
+        jb = j[a : a + CHECK_BLOCK]
+        Tm = robot.fk(0.5 * (Q[jb - 1] + Q[jb]))
+        pm = Tm[:, :3, 3] + Tm[:, :3, :3] @ t
+        half = np.full(jb.size, 0.5)
+        target = arc_points(P[jb - 1], aux[jb], P[jb], half)
+        dev[a : a + jb.size] = np.linalg.norm(pm - target, axis=1)
+        Rt = rot_from_quat(slerp(quat[jb - 1], quat[jb], half))
+        odev[a : a + jb.size] = rotation_angle(Tm[:, :3, :3], Rt)
     step = np.max(np.abs(Q[j] - Q[j - 1]), axis=1)
     arc = np.isfinite(aux[j]).all(axis=1)
     need = (dev > 0.25 * tol_mm) | (odev > 0.25 * tol_rad)
