@@ -597,25 +597,36 @@ def _frame_text(v) -> str:
 
 
 def _format_frames(values: np.ndarray, decimals: int, ext: np.ndarray | None = None, e_cols: tuple[int, ...] = ()) -> list[str]:
-    """``{X .., Y .., Z .., A .., B .., C ..}`` per row (vectorized number formatting), with
-    ``, E1 ..`` for the E columns ``e_cols`` of ``ext`` (at least 4 decimals)."""
-    if values.shape[0] == 0:
+    """``{X .., Y .., Z .., A .., B .., C ..}`` per row, with ``, E1 ..`` for the E columns
+    ``e_cols`` of ``ext`` (at least 4 decimals): numbers written with numpy as ASCII bytes
+    (``postproc.krl.bulkedit.format_numbers_ascii``) and the rows assembled in one buffer."""
+    from postproc.krl.bulkedit import format_numbers_ascii
+
+    n = values.shape[0]
+    if n == 0:
         return []
-    v = np.round(values, decimals)
-    v = np.where(v == 0.0, 0.0, v)  # no -0.000
-    fmt = f"{{:.{decimals}f}}"
-    flat = [fmt.format(x) for x in v.ravel().tolist()]
-    it = iter(flat)
-    out = [f"{{X {x}, Y {y}, Z {z}, A {a}, B {b}, C {c}" for x, y, z, a, b, c in zip(it, it, it, it, it, it)]
+    columns = [values[:, j] for j in range(6)]
+    labels = ["{X ", ", Y ", ", Z ", ", A ", ", B ", ", C "]
+    decs = [decimals] * 6
     if ext is not None and e_cols:
-        de = max(decimals, 4)
-        ev = np.round(ext[:, [e - 1 for e in e_cols]], de)
-        ev = np.where(ev == 0.0, 0.0, ev)
-        efmt = ", ".join(f"E{e} {{:.{de}f}}" for e in e_cols)
-        k = len(e_cols)
-        flat_e = ev.ravel().tolist()
-        out = [f"{o}, {efmt.format(*flat_e[i * k:(i + 1) * k])}" for i, o in enumerate(out)]
-    return [o + "}" for o in out]
+        columns += [ext[:, e - 1] for e in e_cols]
+        labels += [f", E{e} " for e in e_cols]
+        decs += [max(decimals, 4)] * len(e_cols)
+    numbers = [format_numbers_ascii(c, d) for c, d in zip(columns, decs)]
+    row_len = 2 + sum(len(lab) for lab in labels) + sum(lengths for _, lengths in numbers)  # "}\n" ends each
+    row_off = np.r_[0, np.cumsum(row_len)[:-1]]
+    out = np.empty(int(row_len.sum()), dtype=np.uint8)
+    pos = row_off.copy()
+    for lab, (data, lengths) in zip(labels, numbers):
+        code = np.frombuffer(lab.encode("ascii"), dtype=np.uint8)
+        out[pos[:, None] + np.arange(code.size)[None, :]] = code[None, :]
+        pos += code.size
+        starts = np.r_[0, np.cumsum(lengths)[:-1]]
+        out[np.repeat(pos - starts, lengths) + np.arange(data.size)] = data
+        pos += lengths
+    out[pos] = 125  # '}'
+    out[pos + 1] = 10
+    return out.tobytes().decode("ascii").split("\n")[:-1]
 
 
 __all__ = ["DEFAULT_MCODES", "Generated", "KrlOptions", "generate", "krl_comment", "krl_name"]
