@@ -437,6 +437,7 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
         elif kind == "end":
             out(f"; {ev.text} end of program", gl)
 
+    v_last = math.nan
     for i in range(len(tp)):
         while ev_pos < len(events) and events[ev_pos].index <= i:
             handle_event(events[ev_pos])
@@ -455,9 +456,9 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
                 out(f"PTP {point(j, tgt_txt)} C_PTP", gl)
                 continue
             v = speeds[j]
-            if math.isfinite(v) and v > 0:
-                v = min(v, opts.max_speed)
-                vt = _num(v, 6)
+            if v != v_last and math.isfinite(v) and v > 0:  # formatted only when it changes
+                v_last = v
+                vt = _num(min(v, opts.max_speed), 6)
                 if vt != vel_now:
                     out(f"$VEL.CP = {vt}", gl)
                     vel_now = vt
