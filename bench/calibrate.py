@@ -4,8 +4,9 @@
 
 Speed (best of --repeat, one process): identification of the 30-parameter model from
 --poses simulated poses (analytic Jacobian, LM); pose planning of 50 poses over
---candidates candidates; compensation of --n points with the geometric model and with a
-linear error map (5 × 5 × 5). Accuracy, against the noiseless simulated robot: the KR 125/2
+--candidates candidates; compensation of --n points with the geometric model, with a
+linear error map (5 × 5 × 5) and with the KR 210-2 sample calibration (corrections of 5 mm
+and 1.7°), and the memory compensation takes beyond its outputs (tracemalloc). Accuracy, against the noiseless simulated robot: the KR 125/2
 with the seed 003 table 1 offsets plus random link errors, 50 poses with 20 µm noise in a
 1 m cube: ISO 9283 AP on the five cube points and mean/max over 30 validation poses,
 uncompensated and compensated; the error map inside its grid; the polynomial model in a
@@ -21,6 +22,8 @@ import argparse
 import json
 import os
 import time
+import tracemalloc
+from pathlib import Path
 
 import numpy as np
 
@@ -31,12 +34,15 @@ from postproc.calibration import (
     fit_errormap,
     fit_polynomial,
     identify,
+    load_calibration,
     plan_poses,
 )
 from postproc.calibration import simulate as sim
 from postproc.calibration.polynomial import pose_errors
 from postproc.kinematics import load_robot
 from postproc.kinematics.frames import rotation_from_abc, transform
+
+SAMPLE = Path(__file__).resolve().parent.parent / "samples" / "calibration" / "kr210_2_geometric.toml"
 
 CUBE = (np.array([1500.0, 0.0, 1000.0]), 1000.0)
 TOOL = np.array([250.0, 60.0, -40.0])
@@ -93,6 +99,28 @@ def main() -> None:
     t_g = best(lambda: compensate(cal_g, robot, Fg, qg, tool2flange=tool), args.repeat)
     out["compensate_geometric"] = {"points": args.n, "seconds": t_g, "points_per_s": args.n / t_g,
                                    "ok": float(cg.ok.mean()), "residual_max_mm": float(np.nanmax(cg.residual_mm))}
+
+    # the KR 210-2 sample calibration: corrections of about 5 mm and 1.7 deg (A6 9 mm off the wrist centre)
+    rs = load_robot("kuka_kr210_2")
+    cal_s = load_calibration(SAMPLE, rs)
+    tool_s = transform(rotation_from_abc(np.deg2rad([0.0, -90.0, 0.0])), [300.0, 0.0, 0.0])
+    qs0 = sim.sample_joints(rs, 20000, cube=CUBE, tool2flange=tool_s, seed=3)
+    qs = np.tile(qs0, (reps, 1))[: args.n]
+    Fs = rs.fk(qs)
+    cs = compensate(cal_s, rs, Fs, qs, tool2flange=tool_s)
+    t_s = best(lambda: compensate(cal_s, rs, Fs, qs, tool2flange=tool_s), args.repeat)
+    out["compensate_sample"] = {"points": args.n, "seconds": t_s, "points_per_s": args.n / t_s, "ok": float(cs.ok.mean()),
+                                "correction_mean_mm": float(np.nanmean(cs.correction_mm)),
+                                "residual_max_mm": float(np.nanmax(cs.residual_mm))}
+    del cs
+    # memory: what compensate allocates beyond its outputs (geometric, --n points)
+    tracemalloc.start()
+    start = tracemalloc.get_traced_memory()[0]
+    cg = compensate(cal_g, robot, Fg, qg, tool2flange=tool)
+    kept, peak = (v - start for v in tracemalloc.get_traced_memory())
+    tracemalloc.stop()
+    out["compensate_memory"] = {"points": args.n, "outputs_mb": kept / 1e6, "temporaries_mb": (peak - kept) / 1e6}
+    del cg
 
     mcube = (CUBE[0], 500.0)
     pts, err, mtruth = sim.simulate_errormap(robot, spec, grid=5, cube=mcube, abc_deg=DOWN, tool2flange=tool)
@@ -166,10 +194,16 @@ def main() -> None:
     print(f"identification, {i['estimated']} of {i['parameters']} parameters, {i['poses']} poses: {i['seconds']:.3f} s"
           "   (target <= 0.2 s)")
     print(f"planning, 50 of {args.candidates} candidates: {out['planning']['seconds']:.2f} s   (target <= 5 s)")
-    for k, tgt in (("compensate_geometric", 200_000), ("compensate_errormap", 500_000)):
+    for k, tgt in (("compensate_geometric", 200_000), ("compensate_errormap", 500_000), ("compensate_sample", 200_000)):
         c = out[k]
         print(f"{k.replace('_', ' ')}: {c['points']:,} points in {c['seconds']:.2f} s = {c['points_per_s']:,.0f} points/s"
               f"   (target >= {tgt:,})")
+    c = out["compensate_sample"]
+    print(f"  (KR 210-2 sample calibration: corrections {c['correction_mean_mm']:.2f} mm on average, "
+          f"residual max {c['residual_max_mm']:.1e} mm)")
+    c = out["compensate_memory"]
+    print(f"compensate memory, {c['points']:,} points: outputs {c['outputs_mb']:.0f} MB, temporaries beyond them "
+          f"{c['temporaries_mb']:.0f} MB")
     a = out["geometric_accuracy"]
     print("geometric, ISO 9283 AP on P1..P5 (mm): before " + " ".join(f"{v:.3f}" for v in a["ap"]["before_mm"])
           + ", after " + " ".join(f"{v:.4f}" for v in a["ap"]["after_mm"]) + "   (target <= 0.05)")

@@ -279,5 +279,7 @@ def _block(cal: Calibration, robot: Robot, Fi, qi, tool, sel, out: _Out, chains:
     out.corr[sel] = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
     out.resid[sel] = rp
     out.conv[sel] = cv
+    # whole blocks copied into the outputs: a first touch of fresh output memory in large copies
+    # (huge pages) costs a fraction of writing it piecewise from the chunks
     out.F[sel] = Fc
     out.q[sel] = q

@@ -11,10 +11,12 @@ from the given joints. The step solves the exact 6×6 system through the spheric
 structure: referred to the wrist centre (the A5 origin), the arm joints A1–A3 and the wrist
 joints A4–A6 form 3×3 blocks ``[A C; B W]`` with a small coupling C (the identified wrist axes
 pass near the centre), solved in closed form (cofactors) through the Schur complement
-``W − B·A⁻¹·C``. The Jacobian is formed anew at every step, so convergence is quadratic: from
-millimetre and 0.03 rad errors (the KR 210-2 sample) two steps reach 5e-5 mm and 1e-7 rad, where
-the chord variant (Jacobian of q0 reused) needed four. Each point stops once within tolerance;
-only the others iterate on. Near the wrist singularity (|det| of the wrist block, ≈ |sin A5|,
+``W − B·A⁻¹·C``. The Jacobian is formed anew at every step (quadratic convergence): from
+5 mm and 0.03 rad (the KR 210-2 sample) two steps reach 5e-5 mm and 1e-7 rad, where the chord
+variant (the factors of q0 reused) needed four. The second step reuses the first one's factors
+where the first step's contraction promises convergence with them (e1² / e0 below the
+tolerance: small corrections, the chord error is about e1 · e1 / e0), saving a factorization.
+Each point stops once within tolerance; only the others iterate on. Near the wrist singularity (|det| of the wrist block, ≈ |sin A5|,
 below :data:`WRIST_SINGULAR`) a small orientation change needs large A4/A6 turns: there the
 wrist takes :data:`WRIST_STEPS` damped least-squares steps on its current axes, and the arm
 places the TCP exactly for the rotation the wrist achieved (position first); :class:`Solution`
@@ -36,6 +38,11 @@ CHUNK = 4096
 WRIST_SINGULAR = 0.05
 #: Damped wrist steps near the singularity; after them only the arm moves (position first).
 WRIST_STEPS = 3
+#: Newton steps every chunk takes; the points of all chunks left over then iterate together.
+FIRST_STEPS = 2
+#: Least share of a chunk's points whose first step promises convergence with the chord step for
+#: the chunk's second step to reuse the first factors (the others are left over).
+CHORD_SHARE = 0.9
 #: Largest change of a link angle (rad) in one step for which its cos and sin are updated by
 #: the addition theorem (:func:`_turn`) rather than evaluated anew.
 TURN_MAX = 0.1
@@ -148,25 +155,20 @@ class FastChain:
         return res
 
     # -- inverse ----------------------------------------------------------------
-    def _step(self, Z, O, p, ep, w, it: int):
-        """The Newton step (6, m) at the current pose, and where the wrist is near its singularity.
-
-        The exact 6 × 6 system, split at the wrist centre ``wc`` (the A5 origin) into 3 × 3
-        blocks ``[A C; B W]`` (A, B: the linear velocity of ``wc`` and the angular velocity from
-        A1–A3; C, W: those from A4–A6; C is small, the wrist axes of the identified chain pass
-        near ``wc``, and its A5 column is zero), solved through the Schur complement
-        ``S = W − B·A⁻¹·C`` in closed form (cofactors). The columns are those of the unit joint
-        axes; the chain's coefficients divide the result. Near the wrist singularity (|det S| <
-        :data:`WRIST_SINGULAR`) the wrist takes a damped least-squares step (none from step
-        :data:`WRIST_STEPS` on) and the arm places the TCP for the rotation it achieves."""
+    def _factor(self, Z, O):
+        """The Newton system at the current pose, factorized: the exact 6 × 6 system, split at the
+        wrist centre ``wc`` (the A5 origin) into 3 × 3 blocks ``[A C; B W]`` (A, B: the linear
+        velocity of ``wc`` and the angular velocity from A1–A3; C, W: those from A4–A6; C is small,
+        the wrist axes of the identified chain pass near ``wc``, and its A5 column is zero), with
+        ``A⁻¹`` and the inverse of the Schur complement ``S = W − B·A⁻¹·C`` in closed form
+        (cofactors). The columns are those of the unit joint axes (the chain's coefficients divide
+        the step). Also where the wrist is near its singularity (|det S| < :data:`WRIST_SINGULAR`;
+        there the inverse of S is zero)."""
         wc = O[:, 4]
         J = _cross(Z, wc[:, None] - O)  # (3, 6, m) linear velocity of wc per unit joint rate
         B, W = Z[:, :3], Z[:, 3:]
         Ai = _cross(J[:, [1, 2, 0]], J[:, [2, 0, 1]])  # rows of det(A) · A⁻¹ (component, row)
-        ia = _inv(_dot(J[:, 0], Ai[:, 0]))
-        Ai *= ia
-        v = ep - _cross(w, p - wc)  # wanted linear velocity of wc
-        u = np.einsum("crm,cm->rm", Ai, v)  # A⁻¹ v
+        Ai *= _inv(_dot(J[:, 0], Ai[:, 0]))
         G = np.einsum("crm,cjm->rjm", Ai, J[:, 3::2])  # A⁻¹ C for the A4 and A6 columns
         Sm = W.copy()  # Schur complement (component, column); its A5 column is W's
         Sm[:, ::2] -= np.einsum("crm,rjm->cjm", B, G)
@@ -174,6 +176,17 @@ class FastChain:
         ds = _dot(Sm[:, 0], Si[:, 0])
         sing = np.abs(ds) < WRIST_SINGULAR
         Si *= np.divide(1.0, ds, out=np.zeros_like(ds), where=~sing)
+        return Ai, G, Si, ds, sing, B.copy()
+
+    def _step(self, fac, Z, O, p, ep, w, it: int):
+        """The Newton step (6, m) from the factors ``fac`` (:meth:`_factor`, at this pose or, the
+        chord step, at the previous one) and the current pose's errors ``ep``, ``w``. Near the wrist
+        singularity the wrist takes a damped least-squares step on the current axes (none from step
+        :data:`WRIST_STEPS` on) and the arm places the TCP for the rotation it achieves."""
+        Ai, G, Si, ds, sing, B = fac
+        wc = O[:, 4]
+        v = ep - _cross(w, p - wc)  # wanted linear velocity of wc
+        u = np.einsum("crm,cm->rm", Ai, v)  # A⁻¹ v
         b = w - np.einsum("crm,rm->cm", B, u)
         dq = np.empty((6,) + u.shape[1:])
         dq_w = dq[3:]
@@ -184,7 +197,7 @@ class FastChain:
             # near A5 = 0: damped least squares on the current wrist axes; then the arm joints
             # place the TCP exactly for the rotation the wrist achieves (position first)
             js = np.flatnonzero(sing)
-            cols = [W[:, k, js] for k in range(3)]
+            cols = [Z[:, k, js] for k in range(3, 6)]
             fade = np.clip(1.0 - (ds[js] / WRIST_SINGULAR) ** 2, 0.0, 1.0)
             dqs = _dls(cols, b[:, js], WRIST_DAMPING**2 * fade)
             if it >= WRIST_STEPS:  # then the wrist stays and the arm finishes the position
@@ -195,7 +208,7 @@ class FastChain:
             arm = [_cross(Z[:, k, js], pj - O[:, k, js]) for k in range(3)]
             dq[:3, js] = _solve3(arm, ep[:, js] - _cross(rot, pj - wc[:, js]))
         dq *= self.icoeff[:, None]
-        return dq, sing
+        return dq
 
     def solve(self, target: NDArray[np.float64], q0: NDArray[np.float64], *, target_tool: NDArray[np.float64] | None = None,
               tol_mm: float = 1e-4, tol_rad: float = 1e-6, max_iter: int = 10, chunk: int | None = None):
@@ -203,78 +216,101 @@ class FastChain:
 
         With ``target_tool`` (4, 4), ``target`` holds flange poses and the TCP target is
         ``target · target_tool`` (formed per chunk). Each point stops once within ``tol_mm`` and
-        ``tol_rad``; only the others iterate on. Returns a :class:`Solution`.
+        ``tol_rad``; only the others iterate on. The chunks take :data:`FIRST_STEPS` steps; the
+        points left over from all of them then iterate together (a few stragglers do not cost
+        every chunk a pass). Returns a :class:`Solution`.
         """
         chunk = chunk or CHUNK
         toolT = None if target_tool is None else np.ascontiguousarray(np.asarray(target_tool, dtype=np.float64).T)
         target = np.asarray(target, dtype=np.float64)
         q0 = np.asarray(q0, dtype=np.float64)
         n = q0.shape[0]
-        q_out = np.empty((n, 6))
-        conv = np.zeros(n, dtype=bool)
-        rp = np.empty(n)
-        rr = np.empty(n)
-        rr0 = np.empty(n)
-        near = np.zeros(n, dtype=bool)
-        qi = list(self.qi)
+        res = (np.empty((n, 6)), np.zeros(n, dtype=bool), np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=bool))
+        first = min(max_iter, FIRST_STEPS)
+        left_g, left_q = [], []
         for s in range(0, n, chunk):
             e = min(n, s + chunk)
-            qc = np.ascontiguousarray(q0[s:e].T)  # (6, m): the chunk's result
-            blk = np.ascontiguousarray(target[s:e, :3, :].transpose(1, 2, 0))  # (3, 4, m)
-            if toolT is not None:
-                blk = np.matmul(toolT, blk)
-            pt = blk[:, 3]  # (3, m)
-            Rt = blk[:, :3]  # (3, 3, m)
-            idx = None  # indices of the points still iterating (None: all)
-            qT = qc.copy()
-            CS = None
-            for it in range(max_iter + 1):
-                # after two steps nearly every point has converged (quadratic convergence): that
-                # check needs the pose only; the axes follow for the points that go on
-                T, Z, O, CS = self._frames(qT, it != 2, CS)
-                p = T[:, 3]
-                ep = pt - p
-                # w = vee(Rt·Rᵀ − R·Rtᵀ) / 2 = Σ_k r_k × t_k / 2 over the columns: the world-frame
-                # rotation that takes R to Rt (small)
-                w = _cross(T[:, :3], Rt).sum(axis=1)
-                w *= 0.5
-                ne = np.sqrt(_dot(ep, ep))
-                nw = np.sqrt(_dot(w, w))
-                done = (ne < tol_mm) & (nw < tol_rad)
-                sel = slice(None) if idx is None else idx
-                rp[s:e][sel] = ne
-                rr[s:e][sel] = nw
-                conv[s:e][sel] = done
-                qc[:, sel] = qT
-                if it == 0:
-                    rr0[s:e] = nw
-                if it == max_iter or done.all():
-                    break
-                if done.any():  # carry on with the points not yet converged only
-                    keep = ~done
-                    idx = np.flatnonzero(keep) if idx is None else idx[keep]
-                    qT, pt, Rt = qT[:, keep], pt[:, keep], Rt[:, :, keep]
-                    p, ep, w = p[:, keep], ep[:, keep], w[:, keep]
-                    CS = CS[0][:, keep], CS[1][:, keep]
-                    if Z is not None:
-                        Z, O = Z[:, :, keep], O[:, :, keep]
-                if Z is None:
-                    _, Z, O, _ = self._frames(qT, True, CS)
-                dq, sing = self._step(Z, O, p, ep, w, it)
-                if it == 0:
-                    near[s:e][slice(None) if idx is None else idx] = sing
-                if self._perm:
-                    qT[qi] += dq
-                else:
-                    for k in range(6):
-                        qT[qi[k]] += dq[k]
-                # the link angles move by coeff · dq (without compliance): turn their cos and sin
-                # instead of evaluating them anew
-                d = dq * self.coeff[:, None] if self._turnable else None
-                CS = _turn(CS[0], CS[1], d) if d is not None and np.abs(d).max(initial=0.0) <= TURN_MAX else None
-            q_out[s:e] = qc.T
+            pt, Rt = _tcp_targets(target[s:e], toolT)
+            g, q = self._iterate(np.ascontiguousarray(q0[s:e].T), pt, Rt, np.arange(s, e), 0, first, res, tol_mm, tol_rad)
+            if g.size:
+                left_g.append(g)
+                left_q.append(q)
+        if left_g and first < max_iter:
+            g, q = np.concatenate(left_g), np.concatenate(left_q, axis=1)
+            for s in range(0, len(g), chunk):
+                gs = g[s : s + chunk]
+                pt, Rt = _tcp_targets(target[gs], toolT)
+                self._iterate(np.ascontiguousarray(q[:, s : s + chunk]), pt, Rt, gs, first, max_iter, res, tol_mm, tol_rad)
+        q_out, conv, rp, rr, rr0, near = res
         partial = near & ~conv & (rp < tol_mm) & (rr <= rr0)
         return Solution(q_out, conv, rp, rr, partial)
+
+    def _iterate(self, qT, pt, Rt, g, it0: int, it1: int, res, tol_mm: float, tol_rad: float):
+        """Newton iterations ``it0`` … ``it1`` (the last one only checks) of the points ``g`` (global
+        indices) from joints ``qT`` (6, m) to TCP targets ``pt`` (3, m), ``Rt`` (3, 3, m); results into
+        ``res``. Returns the indices and joints of the points not converged at ``it1``."""
+        q_out, conv, rp, rr, rr0, near = res
+        qi = list(self.qi)
+        CS = fac = ne0 = nw0 = None
+        for it in range(it0, it1 + 1):
+            # the last check needs the pose only; the axes follow where a step is taken
+            T, Z, O, CS = self._frames(qT, it != it1, CS)
+            p = T[:, 3]
+            ep = pt - p
+            # w = vee(Rt·Rᵀ − R·Rtᵀ) / 2 = Σ_k r_k × t_k / 2 over the columns: the world-frame
+            # rotation that takes R to Rt (small)
+            w = _cross(T[:, :3], Rt).sum(axis=1)
+            w *= 0.5
+            ne = np.sqrt(_dot(ep, ep))
+            nw = np.sqrt(_dot(w, w))
+            done = (ne < tol_mm) & (nw < tol_rad)
+            rp[g] = ne
+            rr[g] = nw
+            conv[g] = done
+            q_out[g] = qT.T
+            if it == 0:
+                rr0[g] = nw
+            if it == it1 or done.all():
+                keep = ~done
+                return g[keep], qT[:, keep]
+            # the second step reuses the first one's factors (chord) where the first step's
+            # contraction promises convergence with them: the chord error is about e1 · (e1 / e0)
+            chord = it == 1 and ((ne * ne < tol_mm * ne0) & (nw * nw < tol_rad * nw0) & ~fac[4]).mean() >= CHORD_SHARE
+            if done.any():  # carry on with the points not yet converged only
+                keep = ~done
+                g, qT, pt, Rt = g[keep], qT[:, keep], pt[:, keep], Rt[:, :, keep]
+                p, ep, w, ne, nw = p[:, keep], ep[:, keep], w[:, keep], ne[keep], nw[keep]
+                CS = CS[0][:, keep], CS[1][:, keep]
+                if Z is not None:
+                    Z, O = Z[:, :, keep], O[:, :, keep]
+                if chord:
+                    fac = tuple(f[..., keep] for f in fac)
+            if Z is None:
+                _, Z, O, _ = self._frames(qT, True, CS)
+            if not chord:
+                fac = self._factor(Z, O)
+            dq = self._step(fac, Z, O, p, ep, w, it)
+            if it == 0:
+                near[g] = fac[4]
+                ne0, nw0 = ne, nw
+            if self._perm:
+                qT[qi] += dq
+            else:
+                for k in range(6):
+                    qT[qi[k]] += dq[k]
+            # the link angles move by coeff · dq (without compliance): turn their cos and sin
+            # instead of evaluating them anew
+            d = dq * self.coeff[:, None] if self._turnable else None
+            CS = _turn(CS[0], CS[1], d) if d is not None and np.abs(d).max(initial=0.0) <= TURN_MAX else None
+        return g[:0], qT[:, :0]
+
+
+def _tcp_targets(target, toolT):
+    """TCP target positions (3, m) and rotations (3, 3, m) of flange (or TCP) poses (m, 4, 4)."""
+    blk = np.ascontiguousarray(target[:, :3, :].transpose(1, 2, 0))  # (3, 4, m)
+    if toolT is not None:
+        blk = np.matmul(toolT, blk)
+    return blk[:, 3], blk[:, :3]
 
 
 def _inv(det):
