@@ -179,6 +179,12 @@ def place(axes: tuple[ExternalAxis, ...], flange_in_world: np.ndarray, e_values:
     return invert_transforms(robroot(axes, e_values)) @ tables(axes, e_values) @ flange_in_world
 
 
+def unplace(axes: tuple[ExternalAxis, ...], flange2robot: np.ndarray, e_values: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`place`: flange poses (N, 4, 4) in WORLD at E = 0 of the tables
+    from poses in the robot's base at E values (N, 6)."""
+    return invert_transforms(tables(axes, e_values)) @ robroot(axes, e_values) @ flange2robot
+
+
 def check_values(axes: tuple[ExternalAxis, ...], e_values: np.ndarray, lines: np.ndarray, cartesian: np.ndarray) -> list[tuple[int, str]]:
     """(line, message) for targets that lack an E value the cell uses, or exceed its limits."""
     out: list[tuple[int, str]] = []

@@ -223,9 +223,17 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
         part = idx[lo : lo + CHUNK_POINTS]
         commanded = comp.flange2robot_cmd[lo : lo + CHUNK_POINTS]
         bid, tid = toolpath.base_id[part], toolpath.tool_id[part]
+        if toolpath.external_axes:  # commands are in the robot's base, which the track carries
+            from postproc.external import unplace
+
+            commanded = unplace(toolpath.external_axes, commanded, toolpath.external[part])
         # round to what is written, so that configuration, check and verification see the written targets
         targets[part] = np.round(xyzabc_from_pose(_framed(base_inv, bid, commanded, tools, tid)), 4)
         written[part] = _framed(bases, bid, pose_from_xyzabc(targets[part]), tool_inv, tid)
+        if toolpath.external_axes:
+            from postproc.external import place
+
+            written[part] = place(toolpath.external_axes, written[part], toolpath.external[part])
     del comp
     corrected = toolpath.with_(flange2robot=written, target=np.where(cart[:, None], targets, toolpath.target))
     configuration = configure(robot, corrected, settings.configure_settings())

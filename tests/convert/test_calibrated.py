@@ -66,3 +66,43 @@ def test_correction_bound_refuses(tmp_path: Path) -> None:
     assert result.status == "refused"
     assert any("correction above the bound" in p.message for p in result.errors)
     assert not (tmp_path / "out").exists()
+
+
+def _track_program(path: Path, base_x: float, with_e: bool) -> None:
+    rows = []
+    for k in range(30):
+        x, y = -45 + 3.0 * k, -40 + 2.5 * k
+        e = ", E1 1000" if with_e else ""
+        rows.append(f"LIN {{X {x:.3f}, Y {y:.3f}, Z 0, A 90, B -89.644, C 90{e}}} C_DIS")
+    e = ", E1 1000" if with_e else ""
+    path.write_text(
+        f"DEF {path.stem}( )\n$BASE = {{X {base_x}, Y 0, Z 300, A 0, B 0, C 180}}\n$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}\n"
+        "$VEL.CP = 0.1\n" f"PTP {{A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0{e}}}\n"
+        f"PTP {{X -45, Y -40, Z -50, A 90, B -89.644, C 90{e}}}\n" + "\n".join(rows) + "\nEND\n"
+    )
+
+
+def test_compensation_on_a_track_is_the_robot_s(tmp_path: Path) -> None:
+    """The calibration belongs to the robot, not the track: a program on a track at E1 = 1000 mm
+    is compensated exactly like the same program for the robot standing 1000 mm further on,
+    and its written targets are the same numbers (in the program's BASE, in WORLD)."""
+    from postproc.external import parse_external_axes
+
+    track = parse_external_axes([{"kind": "track", "e": 1, "direction": [1, 0, 0], "limits": [0, 4000],
+                                  "speed": 1500, "accel": 2000}], "cell")
+    on_track, fixed = tmp_path / "ontrack.src", tmp_path / "fixed.src"
+    _track_program(on_track, 2432.5 + 1000.0, True)
+    _track_program(fixed, 2432.5, False)
+    a = postproc.convert(on_track, ROBOT, outdir=tmp_path / "a", calibration=CAL, external_axes=track)
+    b = postproc.convert(fixed, ROBOT, outdir=tmp_path / "b", calibration=CAL)
+    assert a.status == "written" and b.status == "written", (a.problems, b.problems)
+    np.testing.assert_allclose(a.configuration.joints, b.configuration.joints, atol=1e-9)
+    np.testing.assert_allclose(a.correction_mm[2:], b.correction_mm[2:], atol=1e-9)
+    assert np.nanmax(a.correction_mm) > 0.5  # the calibration moves the targets by millimetres
+    num = r"(?m)^(?:LIN|PTP) \{X ([-0-9.]+), Y ([-0-9.]+), Z ([-0-9.]+), A ([-0-9.]+), B ([-0-9.]+), C ([-0-9.]+)"
+    import re
+
+    ta = re.findall(num, (tmp_path / "a" / "ontrack.src").read_text())
+    tb = re.findall(num, (tmp_path / "b" / "fixed.src").read_text())
+    assert len(ta) == len(tb) == 31
+    np.testing.assert_allclose(np.array(ta, dtype=float), np.array(tb, dtype=float), atol=2e-4)
