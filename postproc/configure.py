@@ -369,6 +369,12 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     joints = sol[np.arange(n), state_branch] + np.repeat(offset_c, lens, axis=0)
     joints[~finite[np.arange(n), state_branch]] = np.nan
     branch = branch_ids[used_column[np.arange(n), state_branch]]
+    S, T = _status_turn(robot, toolpath, joints, problems)
+    return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
+
+
+def _status_turn(robot, toolpath: Toolpath, joints: np.ndarray, problems: list) -> tuple[np.ndarray, np.ndarray]:
+    """KUKA S and T (N,) of the chosen joints; warnings where the program's T is rewritten."""
     S, T = robot.status_turn(np.where(np.isfinite(joints), joints, 0.0))
     # S bits the rules do not define (such as bit 4) stay as the program wrote them. T is
     # always the chosen joints' own: where the program's T differs only for an axis within
@@ -384,7 +390,52 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
             f"{T_ZERO_DEG:g}° of 0); the configuration is the same",
             False,
         ))
-    return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
+    return S, T
+
+
+def reconfigure(robot, toolpath: Toolpath, previous: Configuration, settings: ConfigureSettings = ConfigureSettings()) -> Configuration | None:
+    """The configuration of a path moved a little (a compensated one) in the states
+    ``previous`` chose for it: each point solved in its previous branch or that branch's wrist
+    partner, whichever is nearer to its previous joints, at their turn. None where that does
+    not hold (a point unreachable there, a joint moved by ``flip_deg`` or more, a limit, a flip
+    along a chain): then the path must be configured afresh with :func:`configure`."""
+    n = len(toolpath)
+    nax = robot.n_axes
+    if n != previous.joints.shape[0] or n == 0 or not np.isfinite(previous.joints).all():
+        return None
+    joints = np.empty((n, nax))
+    branch = previous.branch.copy()
+    is_joint = toolpath.is_joint
+    joints[is_joint] = toolpath.joint_target[is_joint][:, :nax]
+    cart = np.flatnonzero(~is_joint)
+    for lo in range(0, cart.size, CHUNK_POINTS):
+        idx = cart[lo : lo + CHUNK_POINTS]
+        sol = robot.ik(toolpath.flange2robot[idx])
+        rows = np.arange(idx.size)
+        ref = previous.joints[idx]
+        b = previous.branch[idx]
+        q = sol[rows, b]
+        if sol.shape[1] == 8:
+            other = sol[rows, b ^ 4]
+            use_other = _wrapped_distance(other, ref) < _wrapped_distance(q, ref)
+            q = np.where(use_other[:, None], other, q)
+            branch[idx] = np.where(use_other, b ^ 4, b)
+        if not np.isfinite(q).all():
+            return None
+        joints[idx] = q + TWO_PI * np.round((ref - q) / TWO_PI)
+    if not np.abs(joints - previous.joints).max() < math.radians(settings.flip_deg):
+        return None
+    margin = math.radians(settings.margin_deg)
+    if ((joints < robot.limits_rad[:, 0] + margin) | (joints > robot.limits_rad[:, 1] - margin)).any():
+        return None
+    allow = intervals(toolpath, settings.sample_mm, settings.sample_deg).astype(np.float64)
+    same_chain = previous.chain[1:] == previous.chain[:-1]
+    step = np.abs(np.diff(joints, axis=0)).max(axis=1) / allow[1:]
+    if (step[same_chain] > math.radians(settings.flip_deg)).any():
+        return None
+    problems: list = []
+    S, T = _status_turn(robot, toolpath, joints, problems)
+    return Configuration(joints, branch, S, T, previous.chain.copy(), np.zeros(n, dtype=np.int64), tuple(problems))
 
 
 def _explain(c, starts, ends, toolpath, finite, reachable, in_limits, no_flip, status_ok, turn_ok, valid, problems, flags, sol, robot, settings, allow):

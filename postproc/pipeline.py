@@ -21,7 +21,7 @@ import numpy as np
 from postproc import __version__
 from postproc.cell import Cell, Frame, parse_frame_arg, read_config_dat
 from postproc.check import CheckResult, CheckSettings, check
-from postproc.configure import Configuration, ConfigureSettings, Problem, configure
+from postproc.configure import Configuration, ConfigureSettings, Problem, configure, reconfigure
 from postproc.errors import EXIT_FINDINGS, EXIT_OK, InputError
 from postproc.extract import extract
 from postproc.kinematics import Robot, load_robot
@@ -236,7 +236,10 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
             written[part] = place(toolpath.external_axes, written[part], toolpath.external[part])
     del comp
     corrected = toolpath.with_(flange2robot=written, target=np.where(cart[:, None], targets, toolpath.target))
-    configuration = configure(robot, corrected, settings.configure_settings())
+    # the corrected path in the states the nominal one chose (a fresh configuration where that fails)
+    configuration = reconfigure(robot, corrected, first, settings.configure_settings())
+    if configuration is None:
+        configuration = configure(robot, corrected, settings.configure_settings())
     changed = np.flatnonzero(~(np.abs(configuration.branch[idx] - first.branch[idx]) == 0))
     if changed.size:
         problems.append(Problem(int(toolpath.line[idx[changed[0]]]), FLAG_COMPENSATION,
