@@ -127,14 +127,15 @@ def row_number_edits(program: Program, rows: np.ndarray, values: np.ndarray, cha
         keep = ~bad[k_rows]
         parts_s.append(starts[keep])
         parts_e.append(ends[keep])
-        parts_v.append(values[t[k_rows[keep]], slot[keep]])
+        parts_v.append(values[t][k_rows[keep], slot[keep]])
     if not parts_s or sum(x.size for x in parts_s) == 0:
         return None, left
     starts = np.concatenate(parts_s)
     ends = np.concatenate(parts_e)
     new_values = np.concatenate(parts_v)
-    order = np.argsort(starts, kind="stable")
-    starts, ends, new_values = starts[order], ends[order], new_values[order]
+    if starts.size > 1 and not (starts[1:] >= starts[:-1]).all():  # rows given out of text order
+        order = np.argsort(starts, kind="stable")
+        starts, ends, new_values = starts[order], ends[order], new_values[order]
     data, lengths = format_numbers_ascii(new_values)
     offsets = np.r_[0, np.cumsum(lengths)]
     return BulkEdit(starts, ends, data, offsets.astype(np.int64)), left
@@ -207,15 +208,15 @@ def _scan(b: np.ndarray, opens: np.ndarray, closes: np.ndarray, program: Program
     after = np.minimum(run_end, total - 1)
     odd = ok & (((gathered[after] | 32) == 101) | alnum[after])
     tok_owner = np.searchsorted(gs, run_start, side="right") - 1
-    np.logical_or.at(bad, tok_owner[(ok & ~known) | odd], True)
+    bad |= np.bincount(tok_owner[(ok & ~known) | odd], minlength=m) > 0
     slot = _KEY_SLOT[ki]
     axis_of_row = ((table.mask[r] & MASK_AXIS) != 0).astype(np.int64)
     want = _KEY_AXIS[ki]
     use = known & ~odd & ((want == 2) | (want == axis_of_row[tok_owner])) & (slot >= 0)
     owner_u, slot_u = tok_owner[use], slot[use]
     # a field given twice in a row: the regular path decides
-    found = np.zeros((m, changed.shape[1]), dtype=np.int64)
-    np.add.at(found, (owner_u, slot_u), 1)
+    width = changed.shape[1]
+    found = np.bincount(owner_u * width + slot_u, minlength=m * width).reshape(m, width)
     bad |= (found > 1).any(axis=1)
     bad |= (changed & (found == 0)).any(axis=1)  # every changed value needs its token
     rep = changed[owner_u, slot_u]
