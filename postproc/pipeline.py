@@ -203,7 +203,7 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
         return tp_nominal, first, None, correction, problems
     tools = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.tools])
     bases = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
-    comp = compensate(calib, robot, nominal[idx], first.joints[idx], tool2flange=tools[toolpath.tool_id[idx]],
+    comp = compensate(calib, robot, nominal[idx], first.joints[idx], tool2flange=tools, tool_index=toolpath.tool_id[idx],
                       max_correction_mm=max_correction_mm, extrapolate=extrapolate, orientation=orientation)
     correction[idx] = comp.correction_mm
     for k in np.flatnonzero(~comp.ok)[:200].tolist():
