@@ -32,6 +32,7 @@ from postproc.toolpath import (
 )
 
 TWO_PI = 2.0 * math.pi
+PRUNE_BY_ARM_LIMITS = True  # drop branches whose arm axes no chain can hold (tests turn it off)
 CHUNK_POINTS = 32768  # points per chunk of the (points, branches, axes) work arrays
 T_ZERO_DEG = 0.5  # |axis| below this counts as 0 when matching the program's T
 T_NEAR_DEG = 5.0  # ... and below this when the turn T asks for is outside the limits
@@ -138,13 +139,36 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     buf = np.empty((n, k_all, nax))
     usable = np.zeros(k_all, dtype=bool)
     is_joint = toolpath.is_joint
+    # an arm axis that cannot turn a full turn (A2, A3 of most robots) outside its limits
+    # at some point of a chain rules that branch out for the chain in every turn: a branch
+    # (with its wrist partner, which shares the arm axes) no chain can use is dropped
+    span = robot.limits_rad[:, 1] - robot.limits_rad[:, 0]
+    arm_axes = np.flatnonzero(span[: min(3, nax)] < TWO_PI)
+    n_chains_all = int(chain[-1]) + 1
+    chain_fits = np.ones((n_chains_all, 4), dtype=bool)
     for a, b in _chunks(n, CHUNK_POINTS):
         buf[a:b] = all_solutions(robot, toolpath, a, b, is_joint)
-        usable |= np.isfinite(buf[a:b, :, 0]).any(axis=0)
-    # branches no point can use are dropped (both wrist solutions of an arm branch stay
-    # together): half the work where the path lies in front of the robot
+        fin = np.isfinite(buf[a:b, :, 0])
+        usable |= fin.any(axis=0)
+        if PRUNE_BY_ARM_LIMITS and k_all == 8 and arm_axes.size:
+            # one column per wrist pair (the pair shares the arm axes)
+            first = fin[:, :4]
+            fits = first | fin[:, 4:]
+            for j in arm_axes.tolist():
+                v = np.where(first, buf[a:b, :4, j], buf[a:b, 4:, j]) - robot.limits_rad[j, 0]
+                v -= TWO_PI * np.floor(v / TWO_PI)
+                fits &= v <= span[j]
+            ch = chain[a:b]
+            seg = np.flatnonzero(np.r_[True, ch[1:] != ch[:-1]])
+            chain_fits[ch[seg], :4] &= np.logical_and.reduceat(fits, seg, axis=0)
     if k_all == 8:
         usable |= usable[np.arange(8) ^ 4]
+        fitting = np.tile(chain_fits[:, :4].any(axis=0), 2) if arm_axes.size else np.ones(8, dtype=bool)
+        if (usable & fitting).any():
+            usable &= fitting
+    del chain_fits
+    # branches no point can use are dropped (both wrist solutions of an arm branch stay
+    # together): half the work where the path lies in front of the robot
     branch_ids = np.flatnonzero(usable) if usable.any() else np.arange(k_all)
     nb = branch_ids.size
     n_chains = int(chain[-1]) + 1

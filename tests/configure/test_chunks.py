@@ -80,3 +80,10 @@ def test_chosen_joints_reach_the_targets_and_stay_continuous() -> None:
     same_chain = whole.chain[1:] == whole.chain[:-1]
     step = np.abs(np.diff(whole.joints, axis=0)).max(axis=1)
     assert np.nanmax(step[same_chain]) < np.radians(30)
+
+
+@pytest.mark.parametrize("sample", SAMPLES)
+def test_dropping_branches_outside_the_arm_limits_changes_nothing(sample: str, monkeypatch) -> None:
+    robot, toolpath, pruned = prepare(ROOT / "samples" / sample, "kuka_kr210_2")
+    monkeypatch.setattr(cfg_mod, "PRUNE_BY_ARM_LIMITS", False)
+    _same(cfg_mod.configure(robot, toolpath), pruned)
