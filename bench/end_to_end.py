@@ -22,19 +22,20 @@ BUDGET_S = {"gcode": 2.5, "parse": 3.5, "extract": 0.5, "configure": 1.5, "confi
             "time": 5.0, "emit": 2.0, "verify": 2.0, "write": 0.3}
 
 
-def generate(n: int, path: Path) -> None:
+def _path(n: int):
+    """X, Y, Z (mm, BASE) and B (deg) of n points: half a spiral (radius 60 -> 40 mm, about
+    0.9 mm steps, tool axis nearly fixed), half a zig-zag (0.9 mm steps over 100 x 100 mm,
+    orientation varying)."""
     import numpy as np
 
     k = np.arange(n)
     half = n // 2
-    # spiral: radius 60 -> 40 mm, about 0.9 mm steps, tool axis nearly fixed
     turns = max(half * 0.9 / (2 * np.pi * 50), 1)
     th = np.linspace(0, turns * 2 * np.pi, half)
     r = 60 - 20 * th / th[-1]
     z = 12 * th / th[-1]
     x1, y1 = r * np.cos(th), -r * np.sin(th)
     b1 = -89.644 + 0.15 * z / 12
-    # zig-zag: 0.9 mm steps over a 100 x 100 mm field, orientation varying
     m = n - half
     row = 110
     xs = (k[:m] % row) * 0.9 - 50
@@ -42,10 +43,11 @@ def generate(n: int, path: Path) -> None:
     ys = (k[:m] // row) * 0.9 * 0.1 - 50
     ys = np.mod(ys + 50, 100) - 50
     b2 = -89.0 + 0.5 * np.sin(k[:m] / 200.0)
-    X = np.r_[x1, xs]
-    Y = np.r_[y1, ys]
-    Z = np.r_[z, np.full(m, 12.0)]
-    B = np.r_[b1, b2]
+    return np.r_[x1, xs], np.r_[y1, ys], np.r_[z, np.full(m, 12.0)], np.r_[b1, b2]
+
+
+def generate(n: int, path: Path) -> None:
+    X, Y, Z, B = _path(n)
     lines = ["DEF bench( )", "$BASE = {X 2432.5, Y 0, Z 300, A 0, B 0, C 180}", "$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}",
              "PTP {A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0}", f"PTP {{X {X[0]:.3f}, Y {Y[0]:.3f}, Z -50, A 90, B -89.644, C 90}}",
              "$VEL.CP = 0.1"]
@@ -54,23 +56,8 @@ def generate(n: int, path: Path) -> None:
 
 
 def generate_gcode(n: int, path: Path) -> None:
-    """The same spiral and zig-zag as a G-code program of n G1 lines (3-axis, mm, F in mm/min)."""
-    import numpy as np
-
-    k = np.arange(n)
-    half = n // 2
-    turns = max(half * 0.9 / (2 * np.pi * 50), 1)
-    th = np.linspace(0, turns * 2 * np.pi, half)
-    r = 60 - 20 * th / th[-1]
-    z = 12 * th / th[-1]
-    m = n - half
-    row = 110
-    xs = (k[:m] % row) * 0.9 - 50
-    xs = np.where((k[:m] // row) % 2 == 1, -xs, xs)
-    ys = np.mod((k[:m] // row) * 0.09 + 50, 100) - 50
-    X = np.r_[r * np.cos(th), xs]
-    Y = np.r_[-r * np.sin(th), ys]
-    Z = np.r_[z, np.full(m, 12.0)]
+    """The same path as a G-code program of n G1 lines (3-axis, mm, F in mm/min)."""
+    X, Y, Z, _ = _path(n)
     head = ["( postproc bench: spiral and zig-zag )", "G21 G90 G17 G94 G54", "G0 Z20", f"G0 X{X[0]:.3f} Y{Y[0]:.3f}", "G1 Z0 F600"]
     body = [f"G1 X{x:.3f} Y{y:.3f} Z{zz:.3f} F6000" for x, y, zz in zip(X, Y, Z)]
     path.write_text("\n".join(head + body + ["G0 Z20", "M30", ""]))

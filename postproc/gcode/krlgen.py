@@ -484,22 +484,10 @@ def _check_rotary(tp: GcodeToolpath, machine: Machine) -> None:
     words = set(machine.words) | {x.word for x in machine.external}
     moved = [w for k, w in enumerate("abc") if w not in words and len(tp) and np.any(tp.end[:, 3 + k] != 0.0)]
     if moved and not machine.tool_vector:
-        from postproc.gcode.source import error_at
-        from postproc.krl.source import line_text
-
         k = "abc".index(moved[0])
         row = int(np.flatnonzero(tp.end[:, 3 + k] != 0.0)[0])
-        line = int(tp.line[row])
-        text = ""
-        try:
-            with open(tp.path, encoding="utf-8", errors="replace") as fh:
-                text = line_text(fh.read(), line)
-        except OSError:
-            pass
-        col = text.lower().find(moved[0]) + 1 or 1
-        raise error_at(tp.path, line, col, text,
-                       f"the program turns the rotary axis {moved[0].upper()}: give a machine definition "
-                       "(--machine FILE.toml, docs/gcode.md) that says what it turns")
+        _raise_at(tp, row, moved[0], f"the program turns the rotary axis {moved[0].upper()}: give a machine definition "
+                  "(--machine FILE.toml, docs/gcode.md) that says what it turns")
 
 
 def _check_external(tp: GcodeToolpath, machine: Machine, cell_axes: tuple, arc_mode: str):
