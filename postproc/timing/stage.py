@@ -80,6 +80,35 @@ def make_grid(knots: np.ndarray, per_knot: int, min_intervals: int) -> np.ndarra
     return np.r_[knots[rep] + frac * d[rep], knots[-1]]
 
 
+def make_grids(knots: np.ndarray, kst: np.ndarray, per_knot: int, min_intervals: int) -> list[np.ndarray]:
+    """:func:`make_grid` of many runs in one pass: run j's knots are ``knots[kst[j]:kst[j + 1]]``
+    (each at least 2); the same gridpoints to the bit, one array (a view) per run."""
+    kst = np.asarray(kst, dtype=np.int64)
+    R = kst.size - 1
+    if R <= 0:
+        return []
+    d_all = np.diff(knots)
+    inner = np.ones(d_all.size, bool)
+    inner[kst[1:-1] - 1] = False  # the step from one run's last knot to the next run's first
+    iv = np.flatnonzero(inner)
+    d = d_all[iv]
+    parts = np.maximum(per_knot, np.ceil(d * min_intervals - 1e-9)).astype(np.int64)
+    rid_iv = np.repeat(np.arange(R), np.diff(kst) - 1)
+    rep = np.repeat(np.arange(d.size), parts)
+    first = np.r_[0, np.cumsum(parts)[:-1]]
+    frac = (np.arange(rep.size) - first[rep]) / parts[rep]
+    vals = knots[iv[rep]] + frac * d[rep]
+    # per run: its interval points, then its last knot
+    npts = np.bincount(rid_iv, weights=parts, minlength=R).astype(np.int64) + 1
+    gst = np.r_[0, np.cumsum(npts)]
+    out = np.empty(int(gst[-1]))
+    is_last = np.zeros(out.size, bool)
+    is_last[gst[1:] - 1] = True
+    out[~is_last] = vals
+    out[is_last] = knots[kst[1:] - 1]
+    return [out[gst[j] : gst[j + 1]] for j in range(R)]
+
+
 def refine_grid(grid: np.ndarray, intervals: np.ndarray, parts: int = 4) -> np.ndarray:
     """Split the given grid intervals (and their neighbours) into ``parts``."""
     k = np.unique(np.clip(np.concatenate([intervals - 1, intervals, intervals + 1]), 0, grid.size - 2))
@@ -342,11 +371,17 @@ def time_parameterize(
         else:
             times[seg.point] = seg.t0 + seg.duration
     times = np.maximum.accumulate(times)  # points of a run that does not move: the time of the one before
+    by_tool: dict[int, list] = {}
     for k, run in runs.items():
-        seg = traj.segments[k]
-        q1 = run.spline(run.point_s, 1)[:, :n]
-        p1 = kernels.tcp_speed(robot, run.q_points.T, q1.T, run.tool_t)  # ‖J_v q′‖ at the points' joints
-        prof_v[run.first : run.last + 1] = p1 * seg.speed_at(run.point_s) / 1000.0
+        by_tool.setdefault(run.tool_id, []).append((run, run.spline(run.point_s, 1)[:, :n], traj.segments[k].speed_at(run.point_s)))
+    for items in by_tool.values():  # ‖J_v q′‖ at the points' joints, one call per tool (elementwise: the same values)
+        p1 = kernels.tcp_speed(robot, np.concatenate([r.q_points for r, _, _ in items]).T, np.concatenate([q1 for _, q1, _ in items]).T,
+                               items[0][0].tool_t)
+        off = 0
+        for run, q1, sd in items:
+            m = q1.shape[0]
+            prof_v[run.first : run.last + 1] = p1[off : off + m] * sd / 1000.0
+            off += m
     limited_lines = tuple(sorted(set(L[limited].tolist())))
     notes = []
     if fallback_lines:
@@ -525,6 +560,7 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         C = pathmod.fit_many(sk, vk, kst)
         owner_g = gidx[dense.owner[uidx]]  # global point owning every unique point
         kcap = V[owner_g[kidx]] * 1000.0 * (1.0 - tcp_margin)
+        grids = make_grids(sk, kst, per_knot, min_iv)
         for j, k in enumerate(mr):
             r = rr[k]
             a, b = int(A[r]), int(B[r])
@@ -535,7 +571,7 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
             point_s = np.minimum(u2[ui_of[po]] / tot[j], 1.0)
             fl = tuple(int(gidx[x]) for x in dense.fallback[fb_run == k])
             out[r] = _Run(a, b, int(tid), t, spline, knots, kcap[ka + 1 : kb], point_s, Q[a : b + 1],
-                          make_grid(knots, per_knot, min_iv), knots_count=int(kb - ka), dense_count=int(dcount[k]), fallback_lines=fl)
+                          grids[j], knots_count=int(kb - ka), dense_count=int(dcount[k]), fallback_lines=fl)
     return out  # type: ignore[return-value]
 
 
@@ -560,10 +596,10 @@ def _solve_runs(robot, runs: list[_Run], vplan, aplan, rounds: int = 2, factor: 
     todo = list(runs)
     if analytic is not None and factor == 1 and todo:
         # the test on a grid of the knots (at least 10 intervals): the standard grid only for toppra
-        bnds = bounds_of(todo, [make_grid(r.knots, 1, 10) for r in todo])
+        kn = [r.knots for r in todo]
+        bnds = bounds_of(todo, make_grids(np.concatenate(kn), np.r_[0, np.cumsum([k.size for k in kn])], 1, 10))
         rest = []
-        for r, b in zip(todo, bnds):
-            prof = toppra_adapter.constant_profile(b, aplan, spread=analytic)
+        for r, b, prof in zip(todo, bnds, toppra_adapter.constant_profiles(bnds, aplan, spread=analytic)):
             if prof is not None and prof.ok:
                 r.bounds, r.profile, r.analytic = b, prof, True
             else:

@@ -272,6 +272,70 @@ def constant_profile(bnd: Bounds, amax: np.ndarray, spread: float = 1.002, curva
     return profile_from_sd(ss, sd)
 
 
+def constant_profiles(bnds: list[Bounds], amax: np.ndarray, spread: float = 1.002, curvature: float = 0.5,
+                      loss: float = 2e-2) -> list:
+    """:func:`constant_profile` of many runs in one vectorized pass (the same profiles to the
+    bit): a :class:`Profile` or None per run. The per-run reductions are ``reduceat`` over
+    the runs' gridpoints laid end to end; the searches of the ramps' ends are counts."""
+    R = len(bnds)
+    out: list = [None] * R
+    if R == 0:
+        return out
+    lo = np.array([b.lo for b in bnds])
+    hi = np.array([b.hi for b in bnds])
+    G = np.array([b.s.size for b in bnds])
+    with np.errstate(invalid="ignore"):
+        cand = np.flatnonzero(np.isfinite(lo) & (lo > 0) & (hi <= spread * lo) & (G > 0))
+    if cand.size == 0:
+        return out
+    Gc = G[cand]
+    st = np.r_[0, np.cumsum(Gc)]
+    starts = st[:-1]
+    rid = np.repeat(np.arange(cand.size), Gc)
+    s = np.concatenate([bnds[i].s for i in cand])
+    q1 = np.concatenate([bnds[i].q1 for i in cand])
+    q2 = np.concatenate([bnds[i].q2 for i in cand])
+    xc_r = lo[cand]
+    xc = xc_r[rid][:, None]
+    curv = np.maximum.reduceat((np.abs(q2) * xc / amax).max(axis=1), starts)
+    aq = np.abs(q1)
+    sg = np.sign(q1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ua = np.where(aq > 0, (amax - np.maximum(0.0, sg * q2 * xc)) / np.where(aq > 0, aq, 1.0), np.inf).min(axis=1)
+        ud = np.where(aq > 0, (amax - np.maximum(0.0, -sg * q2 * xc)) / np.where(aq > 0, aq, 1.0), np.inf).min(axis=1)
+    ok = ~(curv > curvature) & np.logical_and.reduceat((ua > 0) & (ud > 0), starts)
+    u_a = np.minimum.reduceat(ua, starts)
+    u_d = np.minimum.reduceat(ud, starts)
+    local = np.arange(s.size) - starts[rid]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(3):  # the ramps only need the gridpoints they cross (and the one beyond)
+            ta = (xc_r / (2.0 * u_a))[rid]
+            td = (1.0 - xc_r / (2.0 * u_d))[rid]
+            ka = np.add.reduceat((s < ta).astype(np.int64), starts)  # searchsorted(s, ·, "left")
+            kd = np.add.reduceat((s <= td).astype(np.int64), starts) - 1  # searchsorted(s, ·, "right") − 1
+            u_a = np.minimum.reduceat(np.where(local <= np.minimum(ka, Gc - 1)[rid], ua, np.inf), starts)
+            u_d = np.minimum.reduceat(np.where(local >= np.maximum(kd, 0)[rid], ud, np.inf), starts)
+        ok &= np.isfinite(u_a) & np.isfinite(u_d)
+        ra, rd = xc_r / (2.0 * u_a), xc_r / (2.0 * u_d)
+        tot = ra + rd
+        ok &= ~(tot >= 1.0) & ~(curv * 2.0 * tot > loss * (2.0 * tot + (1.0 - ra - rd)))
+    sel = np.flatnonzero(ok)
+    if sel.size == 0:
+        return out
+    # the trapezoids, as profile_from_sd reads them (row by row: the same operations)
+    v = np.sqrt(xc_r[sel])
+    zero = np.zeros(sel.size)
+    ss = np.stack([zero, ra[sel], 1.0 - rd[sel], zero + 1.0], axis=1)
+    sd = np.stack([zero, v, v, zero], axis=1)
+    ds = np.diff(ss, axis=1)
+    x = sd * sd
+    sdd = (x[:, 1:] - x[:, :-1]) / (2.0 * ds)
+    tt = np.concatenate([np.zeros((sel.size, 1)), np.cumsum(2.0 * ds / (sd[:, 1:] + sd[:, :-1]), axis=1)], axis=1)
+    for j, i in enumerate(sel.tolist()):
+        out[int(cand[i])] = Profile(True, "", ss[j], sd[j], sdd[j], tt[j])
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class Profile:
     """Path profile at gridpoints ``s`` (K,): ``sd`` (K,) ds/dt, ``sdd`` (K−1,) constant on each

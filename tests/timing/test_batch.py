@@ -73,3 +73,46 @@ def test_verification_tcp_speed_matches_the_jacobian():
     exact = np.concatenate([c.tcp_speed for c in traj.chunks(1000.0, chunk=20_000, tcp=False, speed=True)])
     moving = exact > 1.0
     assert np.abs(fast[moving] / exact[moving] - 1.0).max() < 1e-12
+
+
+@pytest.mark.parametrize("v", [0.1, 1.0])
+def test_closed_form_profiles_of_all_runs_at_once_are_those_of_one_run_at_a_time(v, monkeypatch):
+    """toppra_adapter.constant_profiles (one vectorized pass) against constant_profile per run:
+    the same runs get the closed form, with the same profiles to the bit."""
+    ta = importlib.import_module("postproc.timing.toppra_adapter")
+    seen = []
+    many = ta.constant_profiles
+
+    def spy(bnds, amax, spread=1.002, **kw):
+        out = many(bnds, amax, spread=spread, **kw)
+        seen.append((bnds, amax, spread, out))
+        return out
+
+    monkeypatch.setattr(ta, "constant_profiles", spy)
+    r, q, P = zigzag()
+    time_parameterize(r, q, **kw_of(q, P, v))
+    assert seen
+    for bnds, amax, spread, out in seen:
+        for b, got in zip(bnds, out):
+            ref = ta.constant_profile(b, amax, spread=spread)
+            assert (got is None) == (ref is None)
+            if ref is not None:
+                for f in ("s", "sd", "sdd", "t"):
+                    assert np.array_equal(getattr(got, f), getattr(ref, f))
+        # stricter settings reject some of them: still the same decision per run
+        for sp, curv in ((1.0005, 0.5), (1.002, 0.01)):
+            got = many(bnds, amax, spread=sp, curvature=curv)
+            ref = [ta.constant_profile(b, amax, spread=sp, curvature=curv) for b in bnds]
+            assert [g is None for g in got] == [x is None for x in ref]
+
+
+def test_grids_of_all_runs_at_once_are_those_of_one_run_at_a_time():
+    stage = importlib.import_module("postproc.timing.stage")
+    rng = np.random.default_rng(3)
+    runs = [np.r_[0.0, np.sort(rng.random(k)), 1.0] for k in (0, 1, 5, 40, 3)]
+    kst = np.r_[0, np.cumsum([k.size for k in runs])]
+    for per_knot, min_iv in ((1, 10), (2, 100), (1, 1)):
+        got = stage.make_grids(np.concatenate(runs), kst, per_knot, min_iv)
+        assert len(got) == len(runs)
+        for g, k in zip(got, runs):
+            assert np.array_equal(g, stage.make_grid(k, per_knot, min_iv))
