@@ -99,10 +99,10 @@ def test_closed_form_profiles_of_all_runs_at_once_are_those_of_one_run_at_a_time
             if ref is not None:
                 for f in ("s", "sd", "sdd", "t"):
                     assert np.array_equal(getattr(got, f), getattr(ref, f))
-        # stricter settings reject some of them: still the same decision per run
-        for sp, curv in ((1.0005, 0.5), (1.002, 0.01)):
-            got = many(bnds, amax, spread=sp, curvature=curv)
-            ref = [ta.constant_profile(b, amax, spread=sp, curvature=curv) for b in bnds]
+        # stricter settings reject the runs by the spread, the curvature, the ramps' loss: the same decision per run
+        for sp, curv, loss in ((1.00001, 0.5, 2e-2), (1.002, 1e-4, 2e-2), (1.002, 0.5, 1e-5)):
+            got = many(bnds, amax, spread=sp, curvature=curv, loss=loss)
+            ref = [ta.constant_profile(b, amax, spread=sp, curvature=curv, loss=loss) for b in bnds]
             assert [g is None for g in got] == [x is None for x in ref]
 
 
