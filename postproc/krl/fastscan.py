@@ -59,12 +59,11 @@ def scan(text: str, line_scanner):
     if any(chunk is None for chunk in scanned):  # pragma: no cover - an ASCII chunk of an ASCII text
         return None
     parts = [(a, chunk) for (a, _), chunk in zip(bounds, scanned)]
-    starts: list[int] = []
-    ends: list[int] = []
+    # offsets shifted with numpy, one list made at the end (no loop per line here)
+    starts = np.concatenate([np.asarray(c.line_starts, dtype=np.int64) + off for off, c in parts]).tolist()
+    ends = np.concatenate([np.asarray(c.line_ends, dtype=np.int64) + off for off, c in parts]).tolist()
     cols: dict[str, list] = {}
     for offset, chunk in parts:
-        starts.extend(x + offset for x in chunk.line_starts)
-        ends.extend(x + offset for x in chunk.line_ends)
         for k, v in chunk.columns.items():
             cols.setdefault(k, []).append(v + offset if k in ("start", "end") else v)
     columns = {k: np.concatenate(v) for k, v in cols.items()}
@@ -97,8 +96,14 @@ def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner):
 
 
 def _scan_bounds(bound: tuple[int, int]):
+    """One chunk, in a worker: its line offsets as arrays (pickled far faster than lists)."""
+    from postproc.krl.fastpath import FastLines
+
     a, b = bound
-    return _scan_chunk(_SHARED["text"][a:b], _SHARED["scanner"])
+    got = _scan_chunk(_SHARED["text"][a:b], _SHARED["scanner"])
+    if got is None:
+        return None
+    return FastLines(np.asarray(got.line_starts, dtype=np.int64), np.asarray(got.line_ends, dtype=np.int64), [], got.columns)
 
 
 def _scan_chunk(text: str, line_scanner):
