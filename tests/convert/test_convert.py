@@ -13,7 +13,7 @@ import pytest
 import postproc
 from postproc.cli import main
 from postproc.kinematics import load_robot
-from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc
+from postproc.kinematics.frames import pose_from_xyzabc
 from postproc.krl import parse_file
 from postproc.pipeline import prepare
 

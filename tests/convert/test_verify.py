@@ -12,9 +12,8 @@ import pytest
 import postproc
 import postproc.pipeline as pipeline
 import postproc.write_krl as write_krl
-from postproc.cell import Cell, Frame
+from postproc.cell import Cell
 from postproc.kinematics import load_robot
-from postproc.krl import emit_bytes
 from postproc.verify import verify
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -11,7 +11,7 @@ import pytest
 from postproc.cli import main
 from postproc.dynamics import read_force_log, torque_series
 from postproc.external import parse_external_axes, robroot, tables
-from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, xyzabc_from_pose
+from postproc.kinematics.frames import invert_transforms, xyzabc_from_pose
 from postproc.pipeline import prepare
 from postproc.timing import time_parameterize
 from postproc.timing.inputs import timing_inputs

@@ -60,7 +60,7 @@ def test_declared_point_rewrite() -> None:
 @given(st.lists(st.tuples(st.floats(-3000, 3000), st.floats(-3000, 3000), st.floats(-3000, 3000)), min_size=1, max_size=20))
 @settings(max_examples=60, deadline=None)
 def test_rewrite_then_reparse_gives_rounded_values(points) -> None:
-    body = "\n".join(f"LIN {{X 0.0, Y 0.0, Z 0.0, A 90, B -89.644, C 90}} C_DIS" for _ in points)
+    body = "\n".join("LIN {X 0.0, Y 0.0, Z 0.0, A 90, B -89.644, C 90} C_DIS" for _ in points)
     program = parse_text(f"DEF t()\n{body}\nEND\n")
     values = np.full((len(points), 12), np.nan)
     values[:, :3] = np.array(points)
