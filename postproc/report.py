@@ -54,40 +54,54 @@ def build_report(result) -> dict:
     chk = result.check
     robot = result.robot
     joints_deg = np.round(np.degrees(cfg.joints), 6)
-    motions = []
     flags = chk.flags
     timing = result.timing
-    for i in range(len(tp)):
-        motions.append(
-            {
-                "line": int(tp.line[i]),
-                "kind": MOTION_KINDS[int(tp.kind[i])],
-                "approx": APPROX_KINDS[int(tp.approx[i])] or None,
-                "target": None if tp.is_joint[i] else [_r(v) for v in tp.target[i]],
-                "joints_deg": [None if not math.isfinite(v) else float(v) + 0.0 for v in joints_deg[i]],
-                "status": int(cfg.status[i]),
-                "turn": int(cfg.turn[i]),
-                "branch": int(cfg.branch[i]),
-                "vel_cp": _r(tp.vel_cp[i]),
-                "flags": flag_names(int(flags[i])),
-                "margins": {
-                    "wrist_deg": _r(chk.wrist_deg[i]),
-                    "shoulder_mm": _r(chk.shoulder_mm[i]),
-                    "elbow_deg": _r(chk.elbow_deg[i]),
-                    "limit_deg": _r(chk.limit_margin_deg[i]),
-                },
-                "tool": int(tp.tool_id[i]),
-                "base": int(tp.base_id[i]),
-            }
-        )
-        if result.correction_mm is not None:
-            motions[-1]["correction_mm"] = _r(result.correction_mm[i])
-        if result.clearance_mm is not None:
-            motions[-1]["min_clearance_mm"] = _r(result.clearance_mm[i])
+    # columns as Python lists once (no numpy scalar, no whole-array property, per motion)
+    n = len(tp)
+    is_joint = tp.is_joint.tolist()
+    line, kind, approx = tp.line.tolist(), tp.kind.tolist(), tp.approx.tolist()
+    target, joints = tp.target.tolist(), joints_deg.tolist()
+    status, turn, branch = cfg.status.tolist(), cfg.turn.tolist(), cfg.branch.tolist()
+    vel_cp, flag_bits = tp.vel_cp.tolist(), flags.tolist()
+    wrist, shoulder, elbow, limit = (chk.wrist_deg.tolist(), chk.shoulder_mm.tolist(), chk.elbow_deg.tolist(),
+                                     chk.limit_margin_deg.tolist())
+    tool_id, base_id = tp.tool_id.tolist(), tp.base_id.tolist()
+    correction = result.correction_mm.tolist() if result.correction_mm is not None else None
+    clearance = result.clearance_mm.tolist() if result.clearance_mm is not None else None
+    if timing is not None:
+        time_s, achievable, limited = (np.asarray(timing.time_s).tolist(), np.asarray(timing.achievable_vel_cp).tolist(),
+                                       np.asarray(timing.limited, dtype=bool).tolist())
+    motions = []
+    for i in range(n):
+        m = {
+            "line": line[i],
+            "kind": MOTION_KINDS[kind[i]],
+            "approx": APPROX_KINDS[approx[i]] or None,
+            "target": None if is_joint[i] else [_r(v) for v in target[i]],
+            "joints_deg": [None if not math.isfinite(v) else v + 0.0 for v in joints[i]],
+            "status": status[i],
+            "turn": turn[i],
+            "branch": branch[i],
+            "vel_cp": _r(vel_cp[i]),
+            "flags": flag_names(flag_bits[i]),
+            "margins": {
+                "wrist_deg": _r(wrist[i]),
+                "shoulder_mm": _r(shoulder[i]),
+                "elbow_deg": _r(elbow[i]),
+                "limit_deg": _r(limit[i]),
+            },
+            "tool": tool_id[i],
+            "base": base_id[i],
+        }
+        if correction is not None:
+            m["correction_mm"] = _r(correction[i])
+        if clearance is not None:
+            m["min_clearance_mm"] = _r(clearance[i])
         if timing is not None:
-            motions[-1]["time_s"] = _r(timing.time_s[i])
-            motions[-1]["achievable_vel_cp"] = _r(timing.achievable_vel_cp[i])
-            motions[-1]["limited"] = bool(timing.limited[i])
+            m["time_s"] = _r(time_s[i])
+            m["achievable_vel_cp"] = _r(achievable[i])
+            m["limited"] = limited[i]
+        motions.append(m)
     counts: dict[str, int] = {}
     for i in range(16):
         bit = 1 << i
