@@ -148,5 +148,7 @@ def report_json(result) -> str:
     doc = build_report(result)
     motions = doc.pop("motions")
     head = json.dumps(doc, indent=1)
-    rows = ",\n".join("  " + json.dumps(m, separators=(",", ":")) for m in motions)
+    # one encoder call for all rows (its C path), then a line per motion: "},{" occurs only
+    # between motions (the rows hold no list of objects and no free text)
+    rows = ("  " + json.dumps(motions, separators=(",", ":"))[1:-1].replace("},{", "},\n  {")) if motions else ""
     return head[:-2] + ',\n "motions": [\n' + rows + ("\n" if rows else "") + " ]\n}\n"
