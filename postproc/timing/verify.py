@@ -172,6 +172,7 @@ class Sampler:
         self.g_hi = np.zeros(S, np.int64)
         self.k_lo = np.zeros(cps.size, np.int64)
         self.k_hi = np.zeros(cps.size, np.int64)
+        self._counted: tuple | None = None
         if cps.size == 0:
             return
         tk, ss, sd, sdd, key_t = [], [], [], [], []
@@ -218,6 +219,68 @@ class Sampler:
         self.c1x2 = 2.0 * c1
         self.c0x6 = 6.0 * c0
         self.tcp_rows = kernels.tcp_joints(self.robot, trajectory.tools)
+        # knot interval of every gridpoint's s (the first guess of the samples after it)
+        gr = np.repeat(np.arange(cps.size), [segs[i].s.size for i in cps.tolist()])
+        self.g_kguess = np.clip(np.searchsorted(self.x_key, self.g_s + 2.0 * gr, side="right") - 1, 0, max(self.x_key.size - 2, 0))
+
+    # -- the uniform grid: counting, not interval searches -----------------------
+
+    def _first_at(self, key: np.ndarray, rate_hz: float, lo: np.ndarray, hi: np.ndarray, t0, dur) -> np.ndarray:
+        """Per value of ``key``: the least sample a in [lo, hi] with f(a) ≥ key, f(a) =
+        t0 + min(max(a / rate − t0, 0), dur) (the expression of :meth:`rows`, monotone in a;
+        hi where none is below hi). Without t0/dur: f(a) = a / rate."""
+        def f(a):
+            t = a.astype(np.float64) / rate_hz
+            return t if t0 is None else t0 + np.minimum(np.maximum(t - t0, 0.0), dur)
+
+        a = np.clip(np.ceil(key * rate_hz), lo, hi).astype(np.int64)
+        while True:
+            down = (a > lo) & (f(a - 1) >= key)
+            if not down.any():
+                break
+            a[down] -= 1
+        while True:
+            up = (a < hi) & ~(f(a) >= key)
+            if not up.any():
+                break
+            a[up] += 1
+        return a
+
+    def _counts(self, rate_hz: float) -> tuple:
+        """For samples k / rate_hz: the first sample of every segment (sorted) and, of every CP
+        segment's inner gridpoints, the first sample past it (sorted), with the count of inner
+        gridpoints before every segment."""
+        if self._counted is not None and self._counted[0] == rate_hz:
+            return self._counted
+        S = self.S
+        big = np.int64(self.traj.sample_count(rate_hz) + 2)
+        A = self._first_at(self.starts, rate_hz, np.zeros(S, np.int64), np.full(S, big), None, None)
+        A = np.maximum.accumulate(A)
+        lo = np.r_[np.int64(0), A[1:]]  # the samples of segment i: [lo_i, hi_i) (clipped ends)
+        hi = np.r_[A[1:], big]
+        cps = self.cps
+        off = np.zeros(S, np.int64)
+        if cps.size == 0:
+            self._counted = (rate_hz, A, np.zeros(0, np.int64), off)
+            return self._counted
+        inner = self.g_hi[cps] - self.g_lo[cps]  # gridpoints g_lo+1 .. g_hi of every CP segment
+        j = np.repeat(self.g_lo[cps] + 1, inner) + (np.arange(int(inner.sum())) - np.repeat(np.r_[0, np.cumsum(inner)[:-1]], inner))
+        seg = np.repeat(cps, inner)
+        B = self._first_at(self.g_key[j], rate_hz, lo[seg], hi[seg], self.t0[seg], self.dur[seg])
+        B = np.maximum.accumulate(B) if B.size else B
+        off[cps] = np.r_[0, np.cumsum(inner)[:-1]]
+        self._counted = (rate_hz, A, B, off)
+        return self._counted
+
+    @staticmethod
+    def _count(marks: np.ndarray, a0: int, m: int) -> np.ndarray:
+        """#{marks ≤ a} for a = a0 … a0 + m − 1 (``marks`` sorted)."""
+        base = int(np.searchsorted(marks, a0, side="right"))
+        hi = int(np.searchsorted(marks, a0 + m - 1, side="right"))
+        inc = np.bincount(marks[base:hi] - a0, minlength=m)
+        out = np.cumsum(inc)
+        out += base
+        return out
 
     # -- one chunk -------------------------------------------------------------
 
@@ -229,7 +292,10 @@ class Sampler:
         qdd = np.zeros((n, m))
         if self.S == 0 or m == 0:
             return Rows(t, qd, qdd, np.zeros(0, np.int64), None, None)
-        sid = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, self.S - 1)
+        A, B, off = self._counts(rate_hz)[1:]
+        sid = self._count(A, a0, m)
+        sid -= 1
+        np.clip(sid, 0, self.S - 1, out=sid)
         cpm = self.is_cp[sid]
         if cpm.all():
             ci = np.arange(m)
@@ -254,8 +320,10 @@ class Sampler:
         t0 = self.t0[sc]
         dur = self.dur[sc]
         tau = np.minimum(np.maximum(tc - t0, 0.0), dur)
-        gi = np.searchsorted(self.g_key, t0 + tau, side="right") - 1
-        np.clip(gi, self.g_lo[sc], self.g_hi[sc], out=gi)
+        gi = self._count(B, a0, m)
+        if not whole:
+            gi = gi[ci]
+        gi += self.g_lo[sc] - off[sc]
         dt = tau - self.g_tk[gi]
         u = self.g_sdd[gi]
         sdk = self.g_sd[gi]
@@ -263,7 +331,11 @@ class Sampler:
         s = np.minimum(self.g_s[gi] + dt * (sdk + 0.5 * u * dt), self.g_s[gi + 1])
         np.clip(s, 0.0, 1.0, out=s)
         rk = self.cp_rank[sc]
-        ki = np.searchsorted(self.x_key, s + 2.0 * rk, side="right") - 1
+        key = s + 2.0 * rk
+        ki = self.g_kguess[gi]
+        miss = np.flatnonzero((key < self.x_key[ki]) | (key >= self.x_key[ki + 1]))
+        if miss.size:
+            ki[miss] = np.searchsorted(self.x_key, key[miss], side="right") - 1
         np.clip(ki, self.k_lo[rk], self.k_hi[rk], out=ki)
         d = s - self.x[ki]
         sd2 = sd * sd

@@ -115,3 +115,33 @@ def test_violation_between_gridpoints_only_the_resampling_sees():
     assert at_grid.max() < 1.0
     ver = check(r, traj, np.array([100.0, 100.0]))
     assert ver.joint_vel_ratio.max() > 1.005 and not ver.passed
+
+
+@pytest.mark.parametrize("rate, chunk, scale", [(1000.0, 8192, 1.0), (777.0, 1234, 1.0), (1000.0, 5000, 1 / 1.03)])
+def test_counted_samples_are_the_searched_ones(timed, rate, chunk, scale):
+    """The sampler finds the segment and gridpoint interval of a sample by counting on the
+    uniform grid, the knot interval from a first guess: the same samples as the interval
+    searches of the segments themselves, whatever the rate, the chunking and the time scale."""
+    r, res, v = timed
+    traj = res.trajectory if scale == 1.0 else res.trajectory.scaled(scale)
+    from postproc.timing.verify import Sampler
+
+    sampler = Sampler(traj, v)
+    total = traj.sample_count(rate)
+    segs = traj.segments
+    for a0 in range(0, total, chunk):
+        c = sampler.rows(a0, min(total, a0 + chunk), rate)
+        sid = np.clip(np.searchsorted(traj.starts, c.t, side="right") - 1, 0, len(segs) - 1)
+        for k in np.unique(sid).tolist():
+            seg = segs[k]
+            i = np.flatnonzero(sid == k)
+            if seg.kind != "cp":
+                continue
+            tau = c.t[i] - seg.t0
+            s, sd, sdd = seg.path_state(tau)
+            _, q1, q2 = seg.spline.derivatives(s)
+            end = np.clip(tau, 0.0, seg.duration) >= seg.duration
+            qd = np.where(end[:, None], 0.0, q1 * sd[:, None])
+            qdd = np.where(end[:, None], 0.0, q1 * sdd[:, None] + q2 * (sd * sd)[:, None])
+            np.testing.assert_allclose(c.qd[:, i].T, qd, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(c.qdd[:, i].T, qdd, rtol=1e-9, atol=1e-8)
