@@ -11,9 +11,9 @@ neighbouring samples. Chunks of ``CHUNK`` samples: memory stays bounded whatever
 program's duration.
 
 The samples are evaluated by :class:`Sampler`: the gridpoints, knots and spline
-coefficients of all CP segments laid end to end in flat tables (one interval search per
-chunk, not one per segment), one row per axis (``(n, m)``: every operation a contiguous
-one-dimensional pass), only the joints the TCP speed needs evaluated in position, and the
+coefficients of all CP segments laid end to end in flat tables (segment and gridpoint
+interval of every sample by counting on the uniform grid, not by interval searches), one row
+per axis (``(n, m)``: every operation a contiguous one-dimensional pass), only the joints the TCP speed needs evaluated in position, and the
 source line looked up only for the worst sample.
 """
 
@@ -277,6 +277,8 @@ class Sampler:
         """#{marks ≤ a} for a = a0 … a0 + m − 1 (``marks`` sorted)."""
         base = int(np.searchsorted(marks, a0, side="right"))
         hi = int(np.searchsorted(marks, a0 + m - 1, side="right"))
+        if hi == base:
+            return np.full(m, base, np.int64)
         inc = np.bincount(marks[base:hi] - a0, minlength=m)
         out = np.cumsum(inc)
         out += base
@@ -295,7 +297,7 @@ class Sampler:
         A, B, off = self._counts(rate_hz)[1:]
         sid = self._count(A, a0, m)
         sid -= 1
-        np.clip(sid, 0, self.S - 1, out=sid)
+        np.maximum(sid, 0, out=sid)  # at most S − 1: a count of S marks
         cpm = self.is_cp[sid]
         if cpm.all():
             ci = np.arange(m)
