@@ -473,7 +473,6 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
     chord weights (e,)): external axes, linear in each motion, fitted as further columns."""
     R = len(ab)
     out: list[_Run | None] = [None] * R
-    n = Q.shape[1]
     A = np.array([a for a, _ in ab], np.int64)
     B = np.array([b for _, b in ab], np.int64)
     tids = tool_group[A + 1]
@@ -679,27 +678,8 @@ def _solve_run(robot, run: _Run, vplan, aplan, rounds: int = 2, factor: int = 1)
         run.profile = toppra_adapter.solve(run.spline, run.bounds, aplan)
         if not run.profile.ok:
             return run.profile.message
-        if r == rounds:
+        if r == rounds or not _refine(run):
             break
-        pr, bnd = run.profile, run.bounds
-        sd = pr.sd
-        dt = np.diff(pr.t)
-        # time an interval spends beyond crossing it at its higher end speed: what a finer
-        # grid could at most win back there
-        loss = dt - np.diff(pr.s) / np.maximum(np.maximum(sd[1:], sd[:-1]), 1e-300)
-        ramp = (np.abs(np.diff(sd)) > 0.2 * np.maximum(sd[1:], sd[:-1])) & (loss > max(1e-3, 2e-4 * pr.duration))
-        x = sd * sd
-        xf = bnd.x_first
-        on_bound = (x[:-1] >= 0.98 * xf[:-1]) | (x[1:] >= 0.98 * xf[1:])
-        coarse = on_bound & (bnd.spread > 1.01)
-        gain = loss[ramp].sum() + (dt[coarse] * (bnd.spread[coarse] - 1.0)).sum()
-        if not (ramp.any() or coarse.any()) or gain < 1e-3 * pr.duration:
-            break
-        split = np.flatnonzero(ramp | coarse)
-        f = np.arange(1, 4) / 4.0
-        g = run.grid
-        extra = (g[split][:, None] + f[None, :] * (g[split + 1] - g[split])[:, None]).ravel()
-        run.grid = np.unique(np.r_[g, extra])
     if factor > 1:
         g = run.grid
         f = np.arange(1, factor) / factor
