@@ -55,3 +55,18 @@ def parser_cache(name: str) -> str | bool:
     except OSError:
         return False
     return str(folder / f"{name}.lark-tables")
+
+
+def lalr_parser(name: str, propagate_positions: bool):
+    """The lark LALR parser (contextual lexer) of ``grammars/<name>.lark``, its tables kept in
+    :func:`parser_cache`."""
+    from lark import Lark
+
+    return Lark(
+        grammar_path(name).read_text(encoding="utf-8"),
+        parser="lalr",
+        lexer="contextual",
+        propagate_positions=propagate_positions,
+        maybe_placeholders=False,
+        cache=parser_cache(name),
+    )

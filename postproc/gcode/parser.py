@@ -52,20 +52,13 @@ from postproc.gcode.source import (
     normalize,
     split_lines,
 )
-from postproc.resources import grammar_path, parser_cache
+from postproc.resources import lalr_parser
 
 
 @lru_cache(maxsize=1)
 def gcode_parser() -> Lark:
     """The lark LALR parser of ``grammars/gcode.lark`` (built once)."""
-    return Lark(
-        grammar_path("gcode").read_text(encoding="utf-8"),
-        parser="lalr",
-        lexer="contextual",
-        propagate_positions=False,
-        maybe_placeholders=False,
-        cache=parser_cache("gcode"),
-    )
+    return lalr_parser("gcode", propagate_positions=False)
 
 
 def parse_file(path: str | Path, *, use_fast_path: bool = True) -> GProgram:

@@ -46,7 +46,7 @@ from postproc.krl.ir import (
     Verbatim,
 )
 from postproc.krl.source import decode, line_text
-from postproc.resources import grammar_path, parser_cache
+from postproc.resources import lalr_parser
 
 PLACEHOLDER = "\x01"
 _CONTROL_RE = re.compile(r"[\x00-\x08\x0b\x0e-\x19\x1b-\x1f\x7f]")
@@ -55,14 +55,7 @@ _CONTROL_RE = re.compile(r"[\x00-\x08\x0b\x0e-\x19\x1b-\x1f\x7f]")
 @lru_cache(maxsize=1)
 def krl_parser() -> Lark:
     """The lark LALR parser built from ``grammars/krl.lark`` (built once, cached)."""
-    return Lark(
-        grammar_path("krl").read_text(encoding="utf-8"),
-        parser="lalr",
-        lexer="contextual",
-        propagate_positions=True,
-        maybe_placeholders=False,
-        cache=parser_cache("krl"),
-    )
+    return lalr_parser("krl", propagate_positions=True)
 
 
 def parse_file(path: str | Path, *, use_fast_path: bool = True) -> Program:
