@@ -41,10 +41,10 @@ read, never executed.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 from postproc.errors import InputError
+from postproc.tomlreader import load_toml
 
 CELL_FILE = "postproc.toml"
 _TOP = {"robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict,
@@ -76,10 +76,7 @@ def load_cell_file(path: str | Path | None) -> dict:
         if explicit:
             raise InputError(f"cannot read the cell file {p}: no such file")
         return {}
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not a valid TOML file: {exc}") from None
+    doc = load_toml(p, what="the cell file")
     _check(p, doc, _TOP, "")
     _check(p, doc.get("output", {}), _OUTPUT, "output.")
     _check(p, doc.get("checks", {}), _CHECKS, "checks.")

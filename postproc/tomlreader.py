@@ -7,6 +7,7 @@ A subclass sets ``error`` to its InputError subclass.
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from postproc.errors import InputError
+
+
+def load_toml(path: Path | str, error: type[InputError] = InputError, what: str = "") -> dict:
+    """The parsed TOML file; ``error`` naming the file where it cannot be read, is not UTF-8
+    text or not valid TOML (``what``: a word on what the file is, for the message)."""
+    p = Path(path)
+    name = f"{what} {p}" if what else str(p)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{name}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise error(f"{name}: not UTF-8 text") from None
+    except OSError as exc:
+        raise error(f"{name}: cannot read: {exc.strerror or exc}") from None
 
 
 class TomlReader:

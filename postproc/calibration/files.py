@@ -52,7 +52,6 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-import tomllib
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -72,6 +71,7 @@ from postproc.calibration.polynomial import PolynomialModel
 from postproc.errors import InputError
 from postproc.kinematics import Robot, load_robot
 from postproc.kinematics.frames import abc_from_rotation, rotation_from_abc
+from postproc.tomlreader import load_toml
 
 FORMAT = 1
 KIND = "postproc-calibration"
@@ -345,14 +345,7 @@ def load_calibration(path: str | Path, robot: Robot | str | None = None) -> Cali
     must be for that robot, else :class:`InputError`. Without it the file's robot is loaded."""
     p = Path(path)
     rd = _R(str(p))
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p}: not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not UTF-8 text") from None
+    doc = load_toml(p)
     rd.keys(doc, _TOP, "")
     if rd.text(doc, "kind", "", KIND) != KIND:
         raise rd.fail("kind", f"not a calibration file (kind must be {KIND!r})")

@@ -24,7 +24,6 @@ Reading is the only file access; :func:`postproc.collision.check_collisions` is 
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from fnmatch import fnmatchcase
 from pathlib import Path
@@ -33,9 +32,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from postproc.collision.shapes import SHAPES, MeshError, Shape, load_mesh, primitive
-from postproc.tomlreader import TomlReader
 from postproc.errors import InputError
 from postproc.kinematics.frames import pose_from_xyzabc
+from postproc.tomlreader import TomlReader, load_toml
 
 #: Radius (mm) of the default tool, a cylinder from the flange to the TCP.
 DEFAULT_TOOL_RADIUS_MM = 20.0
@@ -163,12 +162,7 @@ def load_cell_geometry(path: str | Path) -> CellGeometry:
     """Read and validate a cell-geometry TOML file (meshes are read here, paths relative to it)."""
     path = Path(path)
     rd = _Reader(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise CellGeometryError(f"{path}: not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise CellGeometryError(f"{path}: cannot read: {exc.strerror}") from None
+    doc = load_toml(path, CellGeometryError)
     rd.keys(doc, _TOP, "")
     fmt = rd.num(doc, "format", "", 1)
     if fmt != 1:

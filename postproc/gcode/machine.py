@@ -54,13 +54,13 @@ the cell file, postproc/external.py)::
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from postproc.errors import InputError
+from postproc.tomlreader import load_toml
 
 
 @dataclass(frozen=True)
@@ -234,12 +234,7 @@ def load_machine(spec) -> Machine:
     if isinstance(spec, dict):
         return machine_from_dict(spec)
     path = Path(spec)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"cannot read the machine definition {spec}: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{spec}: not valid TOML: {exc}") from None
+    data = load_toml(path, what="the machine definition")
     return machine_from_dict(data, str(spec))
 
 

@@ -10,19 +10,18 @@ closures of a closed chain keep their lengths; a file that fails is refused with
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from postproc.tomlreader import TomlReader
 from postproc.errors import InputError, RobotFileError
 from postproc.kinematics import chain as chain_mod
 from postproc.kinematics import kuka, opw, palletizer
 from postproc.kinematics.frames import check_transforms, rotation_from_abc
 from postproc.resources import robots_dir
+from postproc.tomlreader import TomlReader, load_toml
 
 #: Position tolerance (mm) between the analytic model and the chain when loading.
 GEOMETRY_TOL_MM = 1e-9
@@ -420,12 +419,7 @@ def _clean_rot(R: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _read(path: Path) -> Robot:
     rd = _Reader(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotFileError(f"{path}: not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise RobotFileError(f"{path}: cannot read: {exc.strerror}") from None
+    doc = load_toml(path, RobotFileError)
     rd.keys(doc, _TOP, "")
     fmt = rd.num(doc, "format", "", 1)
     if fmt != 1:

@@ -83,7 +83,7 @@ def test_cell_file(tmp_path: Path, capsys) -> None:
         ('robot = "kuka_kr210_2"\ntool = [1, 2]\n', "tool: expected 6 numbers"),
         ('robot = 5\n', "robot: expected str"),
         ('robot = "kuka_kr210_2"\n[checks]\nwrist_deg = "x"\n', "checks.wrist_deg: expected"),
-        ("robot = \n", "not a valid TOML file"),
+        ("robot = \n", "not valid TOML"),
     ],
 )
 def test_bad_cell_files(tmp_path: Path, capsys, content: str, message: str) -> None:
@@ -123,3 +123,17 @@ def test_cell_file_output_style_for_gcode(tmp_path: Path, capsys) -> None:
     (tmp_path / "bad.toml").write_text('robot = "kuka_kr210_2"\n[output]\npoints = "sideways"\n')
     assert main(["check", str(SAMPLES / "wrist_pass.src"), "--cell", str(tmp_path / "bad.toml")]) == 2
     assert "output.points: expected one of inline, dat" in capsys.readouterr().err
+
+
+def test_cell_file_that_cannot_be_read_is_an_input_error(tmp_path: Path) -> None:
+    from postproc.cellfile import load_cell_file
+    from postproc.errors import InputError
+
+    folder = tmp_path / "postproc.toml"
+    folder.mkdir()  # a folder where the file should be: read fails with an OSError
+    with pytest.raises(InputError, match="cannot read"):
+        load_cell_file(folder)
+    latin = tmp_path / "cell.toml"
+    latin.write_bytes('robot = "kuka_kr210_2" # d\xe9j\xe0\n'.encode("latin-1"))
+    with pytest.raises(InputError, match="not UTF-8"):
+        load_cell_file(latin)
