@@ -144,8 +144,8 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     # (with its wrist partner, which shares the arm axes) no chain can use is dropped
     span = robot.limits_rad[:, 1] - robot.limits_rad[:, 0]
     arm_axes = np.flatnonzero(span[: min(3, nax)] < TWO_PI)
-    n_chains_all = int(chain[-1]) + 1
-    chain_fits = np.ones((n_chains_all, 4), dtype=bool)
+    n_chains = int(chain[-1]) + 1
+    chain_fits = np.ones((n_chains, 4), dtype=bool)
     for a, b in _chunks(n, CHUNK_POINTS):
         buf[a:b] = all_solutions(robot, toolpath, a, b, is_joint)
         fin = np.isfinite(buf[a:b, :, 0])
@@ -171,7 +171,6 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     # together): half the work where the path lies in front of the robot
     branch_ids = np.flatnonzero(usable) if usable.any() else np.arange(k_all)
     nb = branch_ids.size
-    n_chains = int(chain[-1]) + 1
     starts = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
     ends = np.r_[starts[1:], n] - 1
 

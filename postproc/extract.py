@@ -18,7 +18,7 @@ import numpy as np
 
 from postproc.cell import NULL_FRAME, Cell, Frame, frame_from_aggregate
 from postproc.errors import InputError, Span as ErrorSpan
-from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, xyzabc_from_pose
+from postproc.kinematics.frames import framed, invert_transforms, pose_from_xyzabc, xyzabc_from_pose
 from postproc.krl.ir import (
     APPROX_KINDS,
     AXIS_FIELDS,
@@ -192,20 +192,11 @@ def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[F
     tool_inv = invert_transforms(np.stack([pose_from_xyzabc(f.as_array()) for f in tools])) if tools else np.zeros((0, 4, 4))
     base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
     joint = ~np.isnan(cols["joint_target"][:, 0])
-    n_tools = max(len(tools), 1)
     for lo in range(0, n, CHUNK_POINTS):
         hi = min(lo + CHUNK_POINTS, n)
         idx = lo + np.flatnonzero(~joint[lo:hi])
         if idx.size:
-            target_T = pose_from_xyzabc(cols["target"][idx])
-            pair = cols["base_id"][idx] * n_tools + cols["tool_id"][idx]
-            first = int(pair[0])
-            if (pair == first).all():
-                flange[idx] = base_T[first // n_tools] @ target_T @ tool_inv[first % n_tools]
-            else:
-                for p in np.unique(pair).tolist():
-                    sel = pair == p
-                    flange[idx[sel]] = base_T[p // n_tools] @ target_T[sel] @ tool_inv[p % n_tools]
+            flange[idx] = framed(base_T, cols["base_id"][idx], pose_from_xyzabc(cols["target"][idx]), tool_inv, cols["tool_id"][idx])
         idx = lo + np.flatnonzero(joint[lo:hi])
         if idx.size:
             flange[idx] = robot.fk(cols["joint_target"][idx])

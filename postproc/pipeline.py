@@ -27,7 +27,7 @@ from postproc.extract import extract
 from postproc.kinematics import Robot, load_robot
 from postproc.krl import Program, emit_bytes, parse_file
 from postproc.krl.ir import Verbatim
-from postproc.kinematics.frames import invert_transforms, pose_from_xyzabc, xyzabc_from_pose
+from postproc.kinematics.frames import framed, invert_transforms, pose_from_xyzabc, xyzabc_from_pose
 from postproc.toolpath import FLAG_COLLISION, FLAG_COMPENSATION, FLAG_STATUS, FLAG_TIMING, Toolpath
 from postproc.verify import VerifySettings, verify
 from postproc.write_krl import KRL_NAME_MAX, emit_edits
@@ -228,8 +228,8 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
 
             commanded = unplace(toolpath.external_axes, commanded, toolpath.external[part])
         # round to what is written, so that configuration, check and verification see the written targets
-        targets[part] = np.round(xyzabc_from_pose(_framed(base_inv, bid, commanded, tools, tid)), 4)
-        written[part] = _framed(bases, bid, pose_from_xyzabc(targets[part]), tool_inv, tid)
+        targets[part] = np.round(xyzabc_from_pose(framed(base_inv, bid, commanded, tools, tid)), 4)
+        written[part] = framed(bases, bid, pose_from_xyzabc(targets[part]), tool_inv, tid)
         if toolpath.external_axes:
             from postproc.external import place
 
@@ -248,20 +248,6 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
 
 
 CHUNK_POINTS = 65536  # poses transformed at once
-
-
-def _framed(left: np.ndarray, left_id: np.ndarray, poses: np.ndarray, right: np.ndarray, right_id: np.ndarray) -> np.ndarray:
-    """``left[left_id] · poses · right[right_id]`` (M, 4, 4), one product per (left, right) pair
-    (no (M, 4, 4) copies of the frames)."""
-    pair = left_id * right.shape[0] + right_id
-    first = int(pair[0]) if pair.size else 0
-    if pair.size == 0 or (pair == first).all():
-        return left[first // right.shape[0]] @ poses @ right[first % right.shape[0]]
-    out = np.empty_like(poses)
-    for p in np.unique(pair).tolist():
-        sel = pair == p
-        out[sel] = left[p // right.shape[0]] @ poses[sel] @ right[p % right.shape[0]]
-    return out
 
 
 def _header(robot: Robot, toolpath: Toolpath, settings: Settings, calib=None) -> list[str]:

@@ -152,3 +152,19 @@ def rotation_angle_between(R1: ArrayLike, R2: ArrayLike) -> NDArray[np.float64]:
     s = 0.5 * np.linalg.norm(w, axis=-1)
     c = 0.5 * (np.trace(D, axis1=-2, axis2=-1) - 1.0)
     return np.arctan2(s, c)
+
+
+def framed(left: np.ndarray, left_id: np.ndarray, poses: np.ndarray, right: np.ndarray, right_id: np.ndarray) -> np.ndarray:
+    """``left[left_id] · poses · right[right_id]`` (M, 4, 4) for frame tables ``left`` (K, 4, 4) and
+    ``right`` (J, 4, 4): one product per (left, right) pair, no (M, 4, 4) copies of the frames."""
+    if len(poses) == 0:
+        return np.array(poses, dtype=np.float64, copy=True)
+    pair = left_id * right.shape[0] + right_id
+    first = int(pair[0])
+    if (pair == first).all():
+        return left[first // right.shape[0]] @ poses @ right[first % right.shape[0]]
+    out = np.empty_like(poses)
+    for p in np.unique(pair).tolist():
+        sel = pair == p
+        out[sel] = left[p // right.shape[0]] @ poses[sel] @ right[p % right.shape[0]]
+    return out
