@@ -77,8 +77,25 @@ class _Stages:
         self.last = now
 
 
+def _timed_stage(pl):
+    """pipeline._time that also says how long it ran (it may run in a second process)."""
+    import dataclasses
+
+    inner = pl._time
+
+    def _time(*args):
+        t = time.perf_counter()
+        result, problems, overrides = inner(*args)
+        stats = dataclasses.replace(result.stats, seconds=result.stats.seconds + (("stage", time.perf_counter() - t),))
+        return dataclasses.replace(result, stats=stats), problems, overrides
+
+    return _time
+
+
 def run_one(n: int, calibration: bool, timing: bool, gcode: bool) -> dict:
     from postproc import pipeline as pl
+
+    pl._time = _timed_stage(pl)
 
     tmp = Path("/tmp") / f"postproc_bench_{n}"
     tmp.mkdir(exist_ok=True)
@@ -115,9 +132,37 @@ def run_one(n: int, calibration: bool, timing: bool, gcode: bool) -> dict:
     if "configure" in times and calibration:
         times["configure+compensate"] = times.pop("configure")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    cycle = {"cycle_time_s": result.timing.cycle_time_s, "timing": result.timing.status.value} if result.timing is not None else {}
+    cycle = {}
+    if result.timing is not None:
+        cycle = {"cycle_time_s": result.timing.cycle_time_s, "timing": result.timing.status.value,
+                 "timing_stage_s": dict(result.timing.stats.seconds).get("stage")}
     return {"points": len(result.toolpath), "times": times, "total": total, "peak_rss": peak, "status": result.status,
             "problems": len(result.problems), "errors": sum(p.error for p in result.problems), **cycle}
+
+
+def _pss(pid: int) -> int:
+    """Proportional set size (bytes) of a process and its children: shared pages counted once."""
+    total = 0
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as fh:
+            for line in fh:
+                if line.startswith("Pss:"):
+                    total += int(line.split()[1]) * 1024
+                    break
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            children = [int(c) for c in fh.read().split()]
+    except (OSError, ValueError):
+        return total
+    return total + sum(_pss(c) for c in children)
+
+
+def _watch_memory(proc: subprocess.Popen, every_s: float = 0.1) -> int:
+    """The largest PSS of ``proc`` and its children, sampled until it ends (0 without /proc)."""
+    peak = 0
+    while proc.poll() is None:
+        peak = max(peak, _pss(proc.pid))
+        time.sleep(every_s)
+    return peak
 
 
 def main() -> None:
@@ -134,16 +179,20 @@ def main() -> None:
     results = []
     for n in args.points:
         cmd = [sys.executable, __file__, "--one", str(n)] + (["--calibration"] if args.calibration else []) + (["--timing"] if args.timing else []) + (["--gcode"] if args.gcode else [])
-        out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-        if out.returncode != 0:
-            print(f"{n} points: failed\n{out.stderr[-2000:]}")
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        peak_pss = _watch_memory(proc)
+        stdout, stderr = proc.communicate()
+        if proc.returncode != 0:
+            print(f"{n} points: failed\n{stderr[-2000:]}")
             continue
-        r = json.loads(out.stdout.strip().splitlines()[-1])
+        r = json.loads(stdout.strip().splitlines()[-1])
         results.append(r)
         stages = "  ".join(f"{k} {v:.2f}s" + (f"/{BUDGET_S[k]:g}" if n >= 1_000_000 and k in BUDGET_S else "") for k, v in r["times"].items())
+        parallel = f", timing stage {r['timing_stage_s']:.2f} s beside emit and verify" if r.get("timing_stage_s") and r["times"].get("time", 1e9) < r["timing_stage_s"] else ""
         print(f"{r['points']:>9} points: total {r['total']:.2f} s, {r['points'] / r['total']:,.0f} points/s, "
-              f"peak RSS {r['peak_rss'] / 1e9:.2f} GB, {r['status']} ({r['errors']} errors, {r['problems']} findings)"
-              + (f", cycle {r['cycle_time_s']:.1f} s" if "cycle_time_s" in r else "") + f"   [{stages}]")
+              f"peak RSS {r['peak_rss'] / 1e9:.2f} GB, peak memory of all its processes {peak_pss / 1e9:.2f} GB (PSS), "
+              f"{r['status']} ({r['errors']} errors, {r['problems']} findings)"
+              + (f", cycle {r['cycle_time_s']:.1f} s" if "cycle_time_s" in r else "") + f"   [{stages}]{parallel}")
     if len(results) >= 2:
         a, b = results[-2], results[-1]
         print(f"growth {a['points']:,} -> {b['points']:,} points: {b['total'] / a['total']:.1f}x (target <= 11x for 10x points)")

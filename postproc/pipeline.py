@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from postproc import __version__
+from postproc import __version__, forked
 from postproc.cell import Cell, Frame, parse_frame_arg, read_config_dat
 from postproc.check import CheckResult, CheckSettings, check
 from postproc.configure import Configuration, ConfigureSettings, Problem, configure, reconfigure
@@ -320,6 +320,10 @@ def convert(program_path, robot, **options) -> ConvertResult:
     return convert_programs(programs, robot, source_path=str(program_path), **options)
 
 
+# Programs of at least this many motions are timed in a second process, beside emit and verify.
+TIME_IN_PARALLEL_POINTS = 20_000
+
+
 def convert_programs(
     programs: list[Program],
     robot,
@@ -381,47 +385,68 @@ def convert_programs(
         problems += collision_problems
     timing = None
     vel_overrides: list[tuple[int, int, float, float]] = []
+    pending = None
     if settings.timing and len(toolpath) > 1 and not any(p.error for p in problems):
-        timing, timing_problems, vel_overrides = _time(robot_model, toolpath, configuration, settings)
-        problems += timing_problems
-    step("time")
-    src_path = source_path or programs[0].path
-    protected = [Path(p).resolve() for p in (input_paths if input_paths is not None else [p.path for p in programs])]
-    outputs: list[Path] = []
-    texts: dict[str, bytes] = {}
-    if write:
-        out = Path(outdir)
-        outputs = [out / Path(p.path).name for p in programs]
-        for target in outputs:
-            if target.resolve() in protected:
-                raise InputError(f"the output {target} would overwrite the input: choose another -o folder")
-            if target.exists() and not force:
-                raise InputError(f"{target} exists: use --force to write over it")
-        problems += _clash_problems(outputs, programs)
-        emitted = emit_edits(
-            programs, toolpath, configuration.status, configuration.turn,
-            _header(robot_model, toolpath, settings, calib), new_targets,
-        )
-        problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
-        all_edits = [list(e) for e in emitted.edits]
-        all_edits[0] += vel_cp_edits(programs[0], toolpath, vel_overrides)
-        for target, prog, edits in zip(outputs, programs, all_edits):
-            texts[str(target)] = emit_bytes(prog, edits)
-        step("emit")
-        if not any(p.error for p in problems):
-            problems += verify(
-                robot_model, [(str(t), texts[str(t)]) for t in outputs], cell,
-                toolpath.flange2robot, configuration.joints, toolpath.line,
-                VerifySettings(margin_deg=settings.margin_deg, flip_deg=settings.flip_deg,
-                               sample_mm=settings.sample_mm, sample_deg=settings.sample_deg),
+        # a large program is timed in a second process while this one emits and verifies it
+        pending = forked.start(_time, robot_model, toolpath, configuration, settings,
+                               fork=write and len(toolpath) >= TIME_IN_PARALLEL_POINTS)
+    try:
+        if pending is not None and not pending.forked:
+            timing, timing_problems, vel_overrides = pending.result()
+            problems += timing_problems
+            step("time")
+        src_path = source_path or programs[0].path
+        protected = [Path(p).resolve() for p in (input_paths if input_paths is not None else [p.path for p in programs])]
+        outputs: list[Path] = []
+        texts: dict[str, bytes] = {}
+        if write:
+            out = Path(outdir)
+            outputs = [out / Path(p.path).name for p in programs]
+            for target in outputs:
+                if target.resolve() in protected:
+                    raise InputError(f"the output {target} would overwrite the input: choose another -o folder")
+                if target.exists() and not force:
+                    raise InputError(f"{target} exists: use --force to write over it")
+            problems += _clash_problems(outputs, programs)
+            emitted = emit_edits(
+                programs, toolpath, configuration.status, configuration.turn,
+                _header(robot_model, toolpath, settings, calib), new_targets,
             )
-            if compensation is not None:
+            problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
+            verify_settings = VerifySettings(margin_deg=settings.margin_deg, flip_deg=settings.flip_deg,
+                                             sample_mm=settings.sample_mm, sample_deg=settings.sample_deg)
+            checked_before = not any(p.error for p in problems)
+
+            def emit_and_verify(overrides) -> list[Problem]:
+                all_edits = [list(e) for e in emitted.edits]
+                all_edits[0] += vel_cp_edits(programs[0], toolpath, overrides)
+                for target, prog, edits in zip(outputs, programs, all_edits):
+                    texts[str(target)] = emit_bytes(prog, edits)
+                step("emit")
+                if not checked_before:
+                    return []
+                return verify(robot_model, [(str(t), texts[str(t)]) for t in outputs], cell,
+                              toolpath.flange2robot, configuration.joints, toolpath.line, verify_settings)
+
+            verified = emit_and_verify(vel_overrides)
+            if pending is not None and pending.forked:
+                step("verify")
+                timing, timing_problems, vel_overrides = pending.result()
+                problems += timing_problems
+                step("time")
+                if vel_overrides:  # the $VEL.CP lines go in: what is written is verified again
+                    verified = emit_and_verify(vel_overrides)
+            problems += verified
+            if checked_before and compensation is not None:
                 too_far = ~(np.nan_to_num(compensation, nan=0.0) <= max_correction_mm + 1e-9)
                 if too_far.any():
                     problems.append(Problem(int(toolpath.line[np.argmax(too_far)]), FLAG_COMPENSATION,
                                             f"verification: a correction exceeds {max_correction_mm} mm", True))
-        if max_lines is not None or max_bytes is not None:
-            texts, outputs = _split(programs, outputs, texts, max_lines, max_bytes, force, protected)
+            if max_lines is not None or max_bytes is not None:
+                texts, outputs = _split(programs, outputs, texts, max_lines, max_bytes, force, protected)
+    finally:
+        if pending is not None:
+            pending.cancel()  # no-op once its result is in
     problems.sort(key=lambda p: (p.line, not p.error, p.flag))
     refuse = any(p.error for p in problems) or (settings.strict and problems)
     if not write:

@@ -14,6 +14,7 @@ def stage_bar(name: str, enabled: bool) -> Callable[[str], None] | None:
         return None
     from tqdm import tqdm
 
+    tqdm.monitor_interval = 0  # no monitor thread: the pipeline forks only where no other thread runs
     bar = tqdm(total=len(STAGES), desc=name, unit="stage", leave=False, file=sys.stderr)
     seen: set[str] = set()
 

@@ -1,0 +1,136 @@
+"""Run one pure stage in a forked process while the caller goes on with the next ones.
+
+A cell PC has two cores and a large conversion is a chain of numpy passes on one of them;
+stages that do not depend on each other (the timing stage, and emit with verify) can run
+side by side. The child inherits its inputs (copy on write, nothing is serialised on the
+way in) and sends its result back pickled through a pipe.
+
+``start(fn, *args)`` returns a :class:`Pending`; ``Pending.result()`` gives ``fn(*args)``
+or raises what it raised. Where a fork is not safe or not possible (no ``os.fork``, other
+threads running, one core, ``POSTPROC_WORKERS=1``, no process to be had) the function runs
+in the caller when its result is asked for; a child that dies without an answer (killed
+for memory, say) is also replaced by a run in the caller, so the result never depends on
+how it was computed.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import threading
+from typing import Any, Callable
+
+
+def can_fork() -> bool:
+    """Whether a fork is safe here: POSIX, two cores or more, no other threads (a fork copies
+    their locks) and not turned off with ``POSTPROC_WORKERS=1``."""
+    try:
+        workers = int(os.environ.get("POSTPROC_WORKERS", "2"))
+    except ValueError:
+        workers = 2
+    return hasattr(os, "fork") and workers >= 2 and (os.cpu_count() or 1) >= 2 and threading.active_count() == 1
+
+
+class Pending:
+    """The result of a function running in a child process, or to be run in the caller."""
+
+    def __init__(self, fn: Callable[..., Any], args: tuple, pid: int | None, fd: int | None) -> None:
+        self._fn, self._args, self._pid, self._fd = fn, args, pid, fd
+        self._forked = pid is not None
+        self._done = False
+        self._value: Any = None
+
+    @property
+    def forked(self) -> bool:
+        """True when a child process computes (or computed) the result."""
+        return self._forked
+
+    def result(self) -> Any:
+        """``fn(*args)``: waits for the child (or runs it here); raises what ``fn`` raised."""
+        if not self._done:
+            self._value = self._collect()
+            self._done = True
+        ok, value = self._value
+        if ok:
+            return value
+        raise value
+
+    def cancel(self) -> None:
+        """Stop the child, if any (its result is not wanted any more); nothing once the result is in."""
+        if self._done:
+            return
+        if self._pid is not None:
+            try:
+                os.kill(self._pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self._reap()
+        self._done = True
+        self._value = (False, RuntimeError("cancelled"))
+
+    def _collect(self) -> tuple[bool, Any]:
+        if self._pid is None:
+            return _call(self._fn, self._args)
+        chunks = []
+        try:
+            while True:
+                block = os.read(self._fd, 1 << 22)
+                if not block:
+                    break
+                chunks.append(block)
+        finally:
+            self._reap()
+        try:
+            return pickle.loads(b"".join(chunks))
+        except Exception:  # the child died before its answer was complete: compute it here
+            return _call(self._fn, self._args)
+
+    def _reap(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        if self._pid is not None:
+            try:
+                os.waitpid(self._pid, 0)
+            except ChildProcessError:
+                pass
+            self._pid = None
+
+
+def _call(fn: Callable[..., Any], args: tuple) -> tuple[bool, Any]:
+    try:
+        return True, fn(*args)
+    except Exception as exc:
+        return False, exc
+
+
+def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
+    """``fn(*args)`` started in a forked child when ``fork`` and :func:`can_fork` allow it,
+    else deferred to :meth:`Pending.result`. ``fn`` must be pure: what it changes in the
+    child's memory is not seen by the caller."""
+    if not (fork and can_fork()):
+        return Pending(fn, args, None, None)
+    read_fd, write_fd = os.pipe()
+    try:
+        pid = os.fork()
+    except OSError:
+        os.close(read_fd)
+        os.close(write_fd)
+        return Pending(fn, args, None, None)
+    if pid == 0:  # the child: compute, send, and leave without running the parent's exit handlers
+        code = 0
+        try:
+            os.close(read_fd)
+            outcome = _call(fn, args)
+            # an answer that cannot be pickled is not sent: the caller then computes it itself
+            data = pickle.dumps(outcome, protocol=pickle.HIGHEST_PROTOCOL)
+            view = memoryview(data)
+            while view:
+                view = view[os.write(write_fd, view):]
+        except BaseException:
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write_fd)
+    return Pending(fn, args, pid, read_fd)

@@ -1,0 +1,124 @@
+"""postproc.forked: a stage in a second process gives what it gives in the caller, errors included."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import postproc
+from postproc import forked
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "samples"
+ROBOT = "kuka_kr210_2"
+
+needs_fork = pytest.mark.skipif(not forked.can_fork(), reason="no fork here (one core, threads or not POSIX)")
+
+
+def _work(n: int, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(n, 3))
+    return {"pid": os.getpid(), "sum": a.sum(axis=0), "rows": a}
+
+
+def _fail(message: str):
+    raise ValueError(message)
+
+
+def _die_in_child(parent: int) -> int:
+    if os.getpid() != parent:
+        os._exit(3)  # as if killed: no answer comes back
+    return 42
+
+
+@needs_fork
+def test_a_forked_result_equals_the_inline_one() -> None:
+    pending = forked.start(_work, 1000, 7)
+    assert pending.forked
+    got = pending.result()
+    want = _work(1000, 7)
+    assert got["pid"] != os.getpid()  # it really ran elsewhere
+    np.testing.assert_array_equal(got["rows"], want["rows"])
+    np.testing.assert_array_equal(got["sum"], want["sum"])
+    assert pending.result() is got  # asked twice, computed once
+
+
+def test_inline_when_not_forking() -> None:
+    pending = forked.start(_work, 10, 1, fork=False)
+    assert not pending.forked
+    assert pending.result()["pid"] == os.getpid()
+
+
+def test_turned_off_by_the_environment(monkeypatch) -> None:
+    monkeypatch.setenv("POSTPROC_WORKERS", "1")
+    assert not forked.can_fork()
+    assert not forked.start(_work, 10, 1).forked
+
+
+@needs_fork
+def test_the_childs_exception_is_raised_in_the_caller() -> None:
+    pending = forked.start(_fail, "bad input at line 3")
+    with pytest.raises(ValueError, match="bad input at line 3"):
+        pending.result()
+
+
+@needs_fork
+def test_a_child_that_dies_is_replaced_by_a_run_here() -> None:
+    pending = forked.start(_die_in_child, os.getpid())
+    assert pending.forked
+    assert pending.result() == 42
+
+
+@needs_fork
+def test_cancel_stops_the_child() -> None:
+    pending = forked.start(_work, 10, 1)
+    pid = pending._pid
+    pending.cancel()
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)  # reaped: no such child any more
+    pending.cancel()  # twice is harmless
+
+
+@needs_fork
+@pytest.mark.parametrize("vel_cp", ["0.1", "2.5"])  # 2.5 m/s cannot be held: $VEL.CP lines go in
+def test_convert_times_in_parallel_as_in_sequence(tmp_path: Path, monkeypatch, vel_cp: str) -> None:
+    import postproc.pipeline as pl
+
+    text = (SAMPLES / "wrist_pass.src").read_text().replace("$VEL.CP = 0.1", f"$VEL.CP = {vel_cp}")
+    (tmp_path / "wrist_pass.src").write_text(text)
+    results = {}
+    for mode, threshold in (("sequence", 10**12), ("parallel", 2)):
+        monkeypatch.setattr(pl, "TIME_IN_PARALLEL_POINTS", threshold)
+        seen = []
+        monkeypatch.setattr(pl.forked, "start", lambda *a, _start=forked.start, **k: seen.append(_start(*a, **k)) or seen[-1])
+        results[mode] = postproc.convert(tmp_path / "wrist_pass.src", ROBOT, outdir=tmp_path / mode)
+        assert seen and seen[0].forked == (mode == "parallel")
+    a, b = results["sequence"], results["parallel"]
+    assert a.status == b.status == "written"
+    assert [(p.line, p.flag, p.message, p.error) for p in a.problems] == [(p.line, p.flag, p.message, p.error) for p in b.problems]
+    assert (tmp_path / "sequence" / "wrist_pass.src").read_bytes() == (tmp_path / "parallel" / "wrist_pass.src").read_bytes()
+    assert a.timing.cycle_time_s == b.timing.cycle_time_s
+    np.testing.assert_array_equal(a.timing.time_s, b.timing.time_s)
+    if vel_cp == "2.5":
+        assert b"cannot be held here" in (tmp_path / "parallel" / "wrist_pass.src").read_bytes()
+
+
+@needs_fork
+def test_a_refused_output_stops_the_timing_child(tmp_path: Path, monkeypatch) -> None:
+    import postproc.pipeline as pl
+    from postproc.errors import InputError
+
+    shutil.copy2(SAMPLES / "wrist_pass.src", tmp_path / "wrist_pass.src")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "wrist_pass.src").write_text("kept\n")
+    monkeypatch.setattr(pl, "TIME_IN_PARALLEL_POINTS", 2)
+    seen = []
+    monkeypatch.setattr(pl.forked, "start", lambda *a, _start=forked.start, **k: seen.append(_start(*a, **k)) or seen[-1])
+    with pytest.raises(InputError, match="exists"):
+        postproc.convert(tmp_path / "wrist_pass.src", ROBOT, outdir=tmp_path / "out")
+    assert seen and seen[0].forked and seen[0]._pid is None  # killed and reaped
+    assert (tmp_path / "out" / "wrist_pass.src").read_text() == "kept\n"
