@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from postproc import forked
 from postproc.sampling import intervals
 from postproc.toolpath import (
     FLAG_FLIP,
@@ -34,6 +35,7 @@ from postproc.toolpath import (
 TWO_PI = 2.0 * math.pi
 PRUNE_BY_ARM_LIMITS = True  # drop branches whose arm axes no chain can hold (tests turn it off)
 CHUNK_POINTS = 32768  # points per chunk of the (points, branches, axes) work arrays
+SOLVE_IN_PARALLEL_POINTS = 100_000  # configure and reconfigure solve paths at least this long in two processes
 T_ZERO_DEG = 0.5  # |axis| below this counts as 0 when matching the program's T
 T_NEAR_DEG = 5.0  # ... and below this when the turn T asks for is outside the limits
 
@@ -136,8 +138,9 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         return Configuration(np.zeros((0, nax)), empty, empty, empty, empty, empty)
     # pass 1: every IK solution, in chunks (bounded temporaries); the buffer is reused below
     k_all = robot.n_branches
-    buf = np.empty((n, k_all, nax))
-    usable = np.zeros(k_all, dtype=bool)
+    parallel = n >= SOLVE_IN_PARALLEL_POINTS
+    # a large path is solved in two halves, one in a forked child, into shared memory
+    buf = forked.shared_empty((n, k_all, nax)) if parallel else np.empty((n, k_all, nax))
     is_joint = toolpath.is_joint
     # an arm axis that cannot turn a full turn (A2, A3 of most robots) outside its limits
     # at some point of a chain rules that branch out for the chain in every turn: a branch
@@ -145,22 +148,33 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     span = robot.limits_rad[:, 1] - robot.limits_rad[:, 0]
     arm_axes = np.flatnonzero(span[: min(3, nax)] < TWO_PI)
     n_chains = int(chain[-1]) + 1
-    chain_fits = np.ones((n_chains, 4), dtype=bool)
-    for a, b in _chunks(n, CHUNK_POINTS):
-        buf[a:b] = all_solutions(robot, toolpath, a, b, is_joint)
-        fin = np.isfinite(buf[a:b, :, 0])
-        usable |= fin.any(axis=0)
-        if PRUNE_BY_ARM_LIMITS and k_all == 8 and arm_axes.size:
-            # one column per wrist pair (the pair shares the arm axes)
-            first = fin[:, :4]
-            fits = first | fin[:, 4:]
-            for j in arm_axes.tolist():
-                v = np.where(first, buf[a:b, :4, j], buf[a:b, 4:, j]) - robot.limits_rad[j, 0]
-                v -= TWO_PI * np.floor(v / TWO_PI)
-                fits &= v <= span[j]
-            ch = chain[a:b]
-            seg = np.flatnonzero(np.r_[True, ch[1:] != ch[:-1]])
-            chain_fits[ch[seg], :4] &= np.logical_and.reduceat(fits, seg, axis=0)
+
+    def solve(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+        """IK of points lo:hi into buf: (branches with a solution somewhere, per chain and
+        wrist pair whether the arm axes fit at every point of lo:hi)."""
+        usable = np.zeros(k_all, dtype=bool)
+        chain_fits = np.ones((n_chains, 4), dtype=bool)
+        for a in range(lo, hi, CHUNK_POINTS):
+            b = min(a + CHUNK_POINTS, hi)
+            buf[a:b] = all_solutions(robot, toolpath, a, b, is_joint)
+            fin = np.isfinite(buf[a:b, :, 0])
+            usable |= fin.any(axis=0)
+            if PRUNE_BY_ARM_LIMITS and k_all == 8 and arm_axes.size:
+                # one column per wrist pair (the pair shares the arm axes)
+                first = fin[:, :4]
+                fits = first | fin[:, 4:]
+                for j in arm_axes.tolist():
+                    v = np.where(first, buf[a:b, :4, j], buf[a:b, 4:, j]) - robot.limits_rad[j, 0]
+                    v -= TWO_PI * np.floor(v / TWO_PI)
+                    fits &= v <= span[j]
+                ch = chain[a:b]
+                seg = np.flatnonzero(np.r_[True, ch[1:] != ch[:-1]])
+                chain_fits[ch[seg], :4] &= np.logical_and.reduceat(fits, seg, axis=0)
+        return usable, chain_fits
+
+    parts = forked.split(solve, n, fork=parallel)
+    usable = np.logical_or.reduce([u for u, _ in parts])
+    chain_fits = np.logical_and.reduce([f for _, f in parts])
     if k_all == 8:
         usable |= usable[np.arange(8) ^ 4]
         fitting = np.tile(chain_fits[:, :4].any(axis=0), 2) if arm_axes.size else np.ones(8, dtype=bool)
@@ -396,9 +410,10 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
 
 
-def _status_turn(robot, toolpath: Toolpath, joints: np.ndarray, problems: list) -> tuple[np.ndarray, np.ndarray]:
-    """KUKA S and T (N,) of the chosen joints; warnings where the program's T is rewritten."""
-    S, T = robot.status_turn(np.where(np.isfinite(joints), joints, 0.0))
+def _status_turn(robot, toolpath: Toolpath, joints: np.ndarray, problems: list, raw=None) -> tuple[np.ndarray, np.ndarray]:
+    """KUKA S and T (N,) of the chosen joints; warnings where the program's T is rewritten.
+    ``raw``: (S, T) of the joints by :meth:`Robot.status_turn` when already computed."""
+    S, T = robot.status_turn(np.where(np.isfinite(joints), joints, 0.0)) if raw is None else raw
     # S bits the rules do not define (such as bit 4) stay as the program wrote them. T is
     # always the chosen joints' own: where the program's T differs only for an axis within
     # T_ZERO_DEG of 0, the controller would take the other turn of that axis, so it is rewritten.
@@ -426,26 +441,39 @@ def reconfigure(robot, toolpath: Toolpath, previous: Configuration, settings: Co
     nax = robot.n_axes
     if n != previous.joints.shape[0] or n == 0 or not np.isfinite(previous.joints).all():
         return None
-    joints = np.empty((n, nax))
-    branch = previous.branch.copy()
+    # in memory shared with the child process that solves half of a large path
+    joints = forked.shared_empty((n, nax))
+    branch = forked.shared_empty(n, previous.branch.dtype)
+    branch[:] = previous.branch
+    raw_st = forked.shared_empty((2, n), np.int64)  # S and T of the joints, before _status_turn
     is_joint = toolpath.is_joint
     joints[is_joint] = toolpath.joint_target[is_joint][:, :nax]
     cart = np.flatnonzero(~is_joint)
-    for lo in range(0, cart.size, CHUNK_POINTS):
-        idx = cart[lo : lo + CHUNK_POINTS]
-        sol = robot.ik(toolpath.flange2robot[idx])
-        rows = np.arange(idx.size)
-        ref = previous.joints[idx]
-        b = previous.branch[idx]
-        q = sol[rows, b]
-        if sol.shape[1] == 8:
-            other = sol[rows, b ^ 4]
-            use_other = _wrapped_distance(other, ref) < _wrapped_distance(q, ref)
-            q = np.where(use_other[:, None], other, q)
-            branch[idx] = np.where(use_other, b ^ 4, b)
-        if not np.isfinite(q).all():
-            return None
-        joints[idx] = q + TWO_PI * np.round((ref - q) / TWO_PI)
+
+    def solve(lo: int, hi: int) -> bool:
+        """Points cart[lo:hi] in their previous states; False where one has no solution there."""
+        for c in range(lo, hi, CHUNK_POINTS):
+            idx = cart[c : min(c + CHUNK_POINTS, hi)]
+            sol = robot.ik(toolpath.flange2robot[idx])
+            rows = np.arange(idx.size)
+            ref = previous.joints[idx]
+            b = previous.branch[idx]
+            q = sol[rows, b]
+            if sol.shape[1] == 8:
+                other = sol[rows, b ^ 4]
+                use_other = _wrapped_distance(other, ref) < _wrapped_distance(q, ref)
+                q = np.where(use_other[:, None], other, q)
+                branch[idx] = np.where(use_other, b ^ 4, b)
+            if not np.isfinite(q).all():
+                return False
+            joints[idx] = q + TWO_PI * np.round((ref - q) / TWO_PI)
+            raw_st[0, idx], raw_st[1, idx] = robot.status_turn(joints[idx])
+        return True
+
+    if not all(forked.split(solve, cart.size, fork=cart.size >= SOLVE_IN_PARALLEL_POINTS)):
+        return None
+    if is_joint.any():
+        raw_st[0, is_joint], raw_st[1, is_joint] = robot.status_turn(np.where(np.isfinite(joints[is_joint]), joints[is_joint], 0.0))
     if not np.abs(joints - previous.joints).max() < math.radians(settings.flip_deg):
         return None
     margin = math.radians(settings.margin_deg)
@@ -457,7 +485,7 @@ def reconfigure(robot, toolpath: Toolpath, previous: Configuration, settings: Co
     if (step[same_chain] > math.radians(settings.flip_deg)).any():
         return None
     problems: list = []
-    S, T = _status_turn(robot, toolpath, joints, problems)
+    S, T = _status_turn(robot, toolpath, joints, problems, raw=(raw_st[0], raw_st[1]))
     return Configuration(joints, branch, S, T, previous.chain.copy(), np.zeros(n, dtype=np.int64), tuple(problems))
 
 

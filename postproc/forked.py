@@ -15,11 +15,14 @@ how it was computed.
 
 from __future__ import annotations
 
+import mmap
 import os
 import pickle
 import signal
 import threading
 from typing import Any, Callable
+
+import numpy as np
 
 
 def can_fork() -> bool:
@@ -134,3 +137,34 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
             os._exit(code)
     os.close(write_fd)
     return Pending(fn, args, pid, read_fd)
+
+
+def shared_empty(shape: int | tuple[int, ...], dtype=np.float64) -> np.ndarray:
+    """An uninitialised array in memory shared with the children forked after it: what a child
+    writes there the caller sees (the outputs of :func:`split`)."""
+    shape = (shape,) if isinstance(shape, int) else tuple(shape)
+    count = int(np.prod(shape, dtype=np.int64))
+    buf = mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1))
+    return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape)
+
+
+def shared_full(shape: int | tuple[int, ...], value, dtype=np.float64) -> np.ndarray:
+    out = shared_empty(shape, dtype)
+    out[...] = value
+    return out
+
+
+def split(fn: Callable[[int, int], Any], n: int, *, fork: bool = True) -> list[Any]:
+    """``[fn(0, m), fn(m, n)]`` with m = n // 2, the second half in a forked child while the
+    caller does the first (``[fn(0, n)]`` where no fork is made). ``fn`` writes its results
+    for rows [lo, hi) into arrays from :func:`shared_empty` and returns something small."""
+    if n < 2 or not (fork and can_fork()):
+        return [fn(0, n)]
+    mid = n // 2
+    pending = start(fn, mid, n)
+    try:
+        first = fn(0, mid)
+    except BaseException:
+        pending.cancel()
+        raise
+    return [first, pending.result()]

@@ -190,7 +190,10 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
             Problem(line, FLAG_COMPENSATION, "a CIRC with CA cannot be compensated (its end point only fixes the circle): "
                     "write the end point instead of CA", True)]
     idx = np.flatnonzero(cart)
-    nominal = toolpath.flange2robot.copy()  # one (N, 4, 4) array, reused for the commands below
+    # one (N, 4, 4) array, reused for the commands below; in memory shared with the child
+    # process that corrects half of a large path
+    nominal = forked.shared_empty(toolpath.flange2robot.shape)
+    nominal[...] = toolpath.flange2robot
     for lo in range(0, idx.size, CHUNK_POINTS):
         part = idx[lo : lo + CHUNK_POINTS]
         nominal[part] = calib.world2robot @ nominal[part]
@@ -203,38 +206,54 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
         return tp_nominal, first, None, correction, problems
     tools = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.tools])
     bases = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
-    comp = compensate(calib, robot, nominal[idx], first.joints[idx], tool2flange=tools, tool_index=toolpath.tool_id[idx],
-                      max_correction_mm=max_correction_mm, extrapolate=extrapolate, orientation=orientation)
-    correction[idx] = comp.correction_mm
-    for k in np.flatnonzero(~comp.ok)[:200].tolist():
-        problems.append(Problem(int(toolpath.line[idx[k]]), FLAG_COMPENSATION, f"cannot compensate: {comp.reasons[k]}", True))
-    warned = np.flatnonzero(comp.ok & (comp.warnings != 0))
-    for k in warned[:50].tolist():
-        problems.append(Problem(int(toolpath.line[idx[k]]), FLAG_COMPENSATION, f"compensation: {comp.warning_texts[k]}", False))
+    base_inv, tool_inv = invert_transforms(bases), invert_transforms(tools)
+    # outputs in shared memory: a large path is corrected in two halves, one in a forked child
+    targets = forked.shared_full((n, 6), np.nan)
+    written = nominal  # the nominal poses are read point by point before the commands replace them
+    correction = forked.shared_full(n, np.nan)
+    del nominal, tp_nominal
+
+    def correct(lo: int, hi: int):
+        """Compensate the Cartesian points idx[lo:hi]: their corrections, written targets (rounded as
+        written, so that configuration, check and verification see them) and flange poses; the
+        (point, reason) of the first refusals and warnings."""
+        refused, warned = [], []
+        for c in range(lo, hi, CHUNK_POINTS):
+            part = idx[c : min(c + CHUNK_POINTS, hi)]
+            comp = compensate(calib, robot, written[part], first.joints[part], tool2flange=tools, tool_index=toolpath.tool_id[part],
+                              max_correction_mm=max_correction_mm, extrapolate=extrapolate, orientation=orientation)
+            correction[part] = comp.correction_mm
+            if len(refused) < 200 and not comp.ok.all():
+                refused += [(int(part[k]), str(comp.reasons[k])) for k in np.flatnonzero(~comp.ok)[: 200 - len(refused)].tolist()]
+            if len(warned) < 50 and (comp.ok & (comp.warnings != 0)).any():
+                warned += [(int(part[k]), str(comp.warning_texts[k])) for k in np.flatnonzero(comp.ok & (comp.warnings != 0))[: 50 - len(warned)].tolist()]
+            commanded = comp.flange2robot_cmd
+            bid, tid = toolpath.base_id[part], toolpath.tool_id[part]
+            if toolpath.external_axes:  # commands are in the robot's base, which the track carries
+                from postproc.external import unplace
+
+                commanded = unplace(toolpath.external_axes, commanded, toolpath.external[part])
+            targets[part] = np.round(xyzabc_from_pose(framed(base_inv, bid, commanded, tools, tid)), 4)
+            poses = framed(bases, bid, pose_from_xyzabc(targets[part]), tool_inv, tid)
+            if toolpath.external_axes:
+                from postproc.external import place
+
+                poses = place(toolpath.external_axes, poses, toolpath.external[part])
+            written[part] = poses
+        return refused, warned
+
+    halves = forked.split(correct, idx.size, fork=idx.size >= CORRECT_IN_PARALLEL_POINTS)
+    refused = [r for h in halves for r in h[0]][:200]
+    warned = [w for h in halves for w in h[1]][:50]
+    for i, reason in refused:
+        problems.append(Problem(int(toolpath.line[i]), FLAG_COMPENSATION, f"cannot compensate: {reason}", True))
+    for i, text in warned:
+        problems.append(Problem(int(toolpath.line[i]), FLAG_COMPENSATION, f"compensation: {text}", False))
     for f in toolpath.bases:
         if "BASE_DATA" in f.source:
             problems.append(Problem(0, FLAG_COMPENSATION, f"the BASE comes from {f.source} with a calibration given: a base taught on "
                                     "the uncompensated robot already holds part of its error; measure it in the calibration's "
                                     "world frame or re-teach it on the compensated robot (docs/convert.md)", False))
-    written = nominal  # the nominal poses are not needed any more: the commands go in their place
-    targets = np.full((n, 6), np.nan)
-    base_inv, tool_inv = invert_transforms(bases), invert_transforms(tools)
-    for lo in range(0, idx.size, CHUNK_POINTS):
-        part = idx[lo : lo + CHUNK_POINTS]
-        commanded = comp.flange2robot_cmd[lo : lo + CHUNK_POINTS]
-        bid, tid = toolpath.base_id[part], toolpath.tool_id[part]
-        if toolpath.external_axes:  # commands are in the robot's base, which the track carries
-            from postproc.external import unplace
-
-            commanded = unplace(toolpath.external_axes, commanded, toolpath.external[part])
-        # round to what is written, so that configuration, check and verification see the written targets
-        targets[part] = np.round(xyzabc_from_pose(framed(base_inv, bid, commanded, tools, tid)), 4)
-        written[part] = framed(bases, bid, pose_from_xyzabc(targets[part]), tool_inv, tid)
-        if toolpath.external_axes:
-            from postproc.external import place
-
-            written[part] = place(toolpath.external_axes, written[part], toolpath.external[part])
-    del comp
     corrected = toolpath.with_(flange2robot=written, target=np.where(cart[:, None], targets, toolpath.target))
     # the corrected path in the states the nominal one chose (a fresh configuration where that fails)
     configuration = reconfigure(robot, corrected, first, settings.configure_settings())
@@ -248,6 +267,7 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
 
 
 CHUNK_POINTS = 65536  # poses transformed at once
+CORRECT_IN_PARALLEL_POINTS = 100_000  # paths at least this long are compensated in two processes
 
 
 def _header(robot: Robot, toolpath: Toolpath, settings: Settings, calib=None) -> list[str]:

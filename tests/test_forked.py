@@ -122,3 +122,76 @@ def test_a_refused_output_stops_the_timing_child(tmp_path: Path, monkeypatch) ->
         postproc.convert(tmp_path / "wrist_pass.src", ROBOT, outdir=tmp_path / "out")
     assert seen and seen[0].forked and seen[0]._pid is None  # killed and reaped
     assert (tmp_path / "out" / "wrist_pass.src").read_text() == "kept\n"
+
+
+def _fill(out: np.ndarray, lo: int, hi: int) -> tuple[int, int]:
+    out[lo:hi] = np.arange(lo, hi) ** 2
+    return lo, hi
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 7, 1000])
+def test_split_writes_both_halves_into_shared_memory(n: int) -> None:
+    out = forked.shared_full(n, -1, dtype=np.int64)
+    parts = forked.split(lambda lo, hi: _fill(out, lo, hi), n)
+    assert [lo for lo, _ in parts] == ([0, n // 2] if n >= 2 and forked.can_fork() else [0])
+    assert parts[-1][1] == n
+    np.testing.assert_array_equal(out, np.arange(n) ** 2)
+
+
+def _modes(monkeypatch, parallel: bool) -> None:
+    import postproc.configure as cf
+    import postproc.pipeline as pl
+
+    threshold = 2 if parallel else 10**12
+    monkeypatch.setattr(cf, "SOLVE_IN_PARALLEL_POINTS", threshold)
+    monkeypatch.setattr(pl, "CORRECT_IN_PARALLEL_POINTS", threshold)
+    monkeypatch.setattr(pl, "TIME_IN_PARALLEL_POINTS", threshold)
+
+
+@needs_fork
+@pytest.mark.parametrize("max_correction_mm", [5.0, 0.2])  # 0.2 mm: corrections refused, named by line
+def test_calibrated_convert_in_two_processes_as_in_one(tmp_path: Path, monkeypatch, max_correction_mm: float) -> None:
+    for ext in (".src", ".dat"):
+        shutil.copy2(SAMPLES / f"cone_spiral{ext}", tmp_path / f"cone_spiral{ext}")
+    results = {}
+    for parallel in (False, True):
+        _modes(monkeypatch, parallel)
+        out = tmp_path / str(parallel)
+        results[parallel] = postproc.convert(tmp_path / "cone_spiral.src", ROBOT, outdir=out,
+                                             calibration=SAMPLES / "calibration" / "kr210_2_geometric.toml",
+                                             max_correction_mm=max_correction_mm)
+    a, b = results[False], results[True]
+    assert a.status == b.status
+    assert (a.status == "written") == (max_correction_mm == 5.0)
+    assert [(p.line, p.flag, p.message) for p in a.problems] == [(p.line, p.flag, p.message) for p in b.problems]
+    np.testing.assert_array_equal(a.configuration.joints, b.configuration.joints)
+    np.testing.assert_array_equal(a.configuration.status, b.configuration.status)
+    np.testing.assert_array_equal(a.configuration.turn, b.configuration.turn)
+    np.testing.assert_array_equal(a.configuration.branch, b.configuration.branch)
+    np.testing.assert_array_equal(a.correction_mm, b.correction_mm)
+    np.testing.assert_array_equal(a.toolpath.flange2robot, b.toolpath.flange2robot)
+    if a.status == "written":
+        for name in ("cone_spiral.src", "cone_spiral.dat"):
+            assert (tmp_path / "False" / name).read_bytes() == (tmp_path / "True" / name).read_bytes()
+
+
+@needs_fork
+@pytest.mark.parametrize("sample", ["wrist_pass.src", "turn_change.src", "unreachable.src"])
+def test_configure_in_two_processes_as_in_one(monkeypatch, sample: str) -> None:
+    from postproc.configure import configure, reconfigure
+    from postproc.pipeline import prepare
+
+    robot, toolpath, _ = prepare(SAMPLES / sample, ROBOT)
+    got = {}
+    for parallel in (False, True):
+        _modes(monkeypatch, parallel)
+        first = configure(robot, toolpath)
+        got[parallel] = (first, reconfigure(robot, toolpath, first))
+    (a, ra), (b, rb) = got[False], got[True]
+    np.testing.assert_array_equal(a.joints, b.joints)
+    np.testing.assert_array_equal(a.branch, b.branch)
+    assert [(p.line, p.message) for p in a.problems] == [(p.line, p.message) for p in b.problems]
+    assert (ra is None) == (rb is None)
+    if ra is not None:
+        np.testing.assert_array_equal(ra.joints, rb.joints)
+        np.testing.assert_array_equal(ra.status, rb.status)
