@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from postproc import forked
 from postproc.cell import NULL_FRAME, Cell, Frame, frame_from_aggregate
 from postproc.errors import InputError, Span as ErrorSpan
 from postproc.kinematics.frames import framed, invert_transforms, pose_from_xyzabc, xyzabc_from_pose
@@ -186,21 +187,30 @@ def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[F
     """flange2robot (N, 4, 4) mm: ``BASE · target · TOOL⁻¹`` for Cartesian targets, FK for
     joint targets; in chunks, one matrix product per (BASE, TOOL) pair in each."""
     n = len(cols["line"])
-    flange = np.full((n, 4, 4), np.nan)
     if n == 0:
-        return flange
+        return np.full((n, 4, 4), np.nan)
+    parallel = n >= POSES_IN_PARALLEL_POINTS
+    # a long path in two halves, one in a forked child writing into shared memory
+    flange = forked.shared_empty((n, 4, 4)) if parallel else np.empty((n, 4, 4))
     tool_inv = invert_transforms(np.stack([pose_from_xyzabc(f.as_array()) for f in tools])) if tools else np.zeros((0, 4, 4))
     base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
     joint = ~np.isnan(cols["joint_target"][:, 0])
-    for lo in range(0, n, CHUNK_POINTS):
-        hi = min(lo + CHUNK_POINTS, n)
-        idx = lo + np.flatnonzero(~joint[lo:hi])
-        if idx.size:
-            flange[idx] = framed(base_T, cols["base_id"][idx], pose_from_xyzabc(cols["target"][idx]), tool_inv, cols["tool_id"][idx])
-        idx = lo + np.flatnonzero(joint[lo:hi])
-        if idx.size:
-            flange[idx] = robot.fk(cols["joint_target"][idx])
+
+    def poses(first: int, stop: int) -> None:
+        for lo in range(first, stop, CHUNK_POINTS):
+            hi = min(lo + CHUNK_POINTS, stop)
+            idx = lo + np.flatnonzero(~joint[lo:hi])
+            if idx.size:
+                flange[idx] = framed(base_T, cols["base_id"][idx], pose_from_xyzabc(cols["target"][idx]), tool_inv, cols["tool_id"][idx])
+            idx = lo + np.flatnonzero(joint[lo:hi])
+            if idx.size:
+                flange[idx] = robot.fk(cols["joint_target"][idx])
+
+    forked.split(poses, n, fork=parallel)
     return flange
+
+
+POSES_IN_PARALLEL_POINTS = 100_000  # paths at least this long get their flange poses in two processes
 
 
 _COLUMNS = {

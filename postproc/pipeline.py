@@ -396,21 +396,26 @@ def convert_programs(
             robot_model, toolpath, calib, settings, max_correction_mm, extrapolate, cal_orientation
         )
     step("configure")
-    checked = check(robot_model, toolpath, configuration, settings.check_settings())
-    step("check")
-    problems = list(checked.problems) + pre_problems + _name_problems(programs)
-    clearance = None
-    if geometry is not None and len(toolpath):
-        clearance, collision_problems = _collisions(robot_model, toolpath, configuration, geometry, clearance_mm, allow_collisions)
-        problems += collision_problems
+    problems = pre_problems + _name_problems(programs)
     timing = None
     vel_overrides: list[tuple[int, int, float, float]] = []
     pending = None
     if settings.timing and len(toolpath) > 1 and not any(p.error for p in problems):
-        # a large program is timed in a second process while this one emits and verifies it
+        # a large program is timed in a second process while this one checks, emits and verifies
+        # it; the timing is dropped (the child stopped) when the checks find an error
         pending = forked.start(_time, robot_model, toolpath, configuration, settings,
                                fork=write and len(toolpath) >= TIME_IN_PARALLEL_POINTS)
     try:
+        checked = check(robot_model, toolpath, configuration, settings.check_settings())
+        step("check")
+        problems = list(checked.problems) + problems
+        clearance = None
+        if geometry is not None and len(toolpath):
+            clearance, collision_problems = _collisions(robot_model, toolpath, configuration, geometry, clearance_mm, allow_collisions)
+            problems += collision_problems
+        if pending is not None and any(p.error for p in problems):
+            pending.cancel()
+            pending = None
         if pending is not None and not pending.forked:
             timing, timing_problems, vel_overrides = pending.result()
             problems += timing_problems

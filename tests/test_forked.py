@@ -140,9 +140,11 @@ def test_split_writes_both_halves_into_shared_memory(n: int) -> None:
 
 def _modes(monkeypatch, parallel: bool) -> None:
     import postproc.configure as cf
+    import postproc.extract as ex
     import postproc.pipeline as pl
 
     threshold = 2 if parallel else 10**12
+    monkeypatch.setattr(ex, "POSES_IN_PARALLEL_POINTS", threshold)
     monkeypatch.setattr(cf, "SOLVE_IN_PARALLEL_POINTS", threshold)
     monkeypatch.setattr(pl, "CORRECT_IN_PARALLEL_POINTS", threshold)
     monkeypatch.setattr(pl, "TIME_IN_PARALLEL_POINTS", threshold)
@@ -181,12 +183,14 @@ def test_configure_in_two_processes_as_in_one(monkeypatch, sample: str) -> None:
     from postproc.configure import configure, reconfigure
     from postproc.pipeline import prepare
 
-    robot, toolpath, _ = prepare(SAMPLES / sample, ROBOT)
     got = {}
     for parallel in (False, True):
         _modes(monkeypatch, parallel)
+        robot, toolpath, _ = prepare(SAMPLES / sample, ROBOT)
+        got[parallel, "flange"] = toolpath.flange2robot
         first = configure(robot, toolpath)
         got[parallel] = (first, reconfigure(robot, toolpath, first))
+    np.testing.assert_array_equal(got[False, "flange"], got[True, "flange"])
     (a, ra), (b, rb) = got[False], got[True]
     np.testing.assert_array_equal(a.joints, b.joints)
     np.testing.assert_array_equal(a.branch, b.branch)
@@ -195,3 +199,18 @@ def test_configure_in_two_processes_as_in_one(monkeypatch, sample: str) -> None:
     if ra is not None:
         np.testing.assert_array_equal(ra.joints, rb.joints)
         np.testing.assert_array_equal(ra.status, rb.status)
+
+
+@needs_fork
+def test_timing_started_beside_the_checks_is_dropped_when_they_find_an_error(tmp_path: Path, monkeypatch) -> None:
+    import postproc.pipeline as pl
+
+    shutil.copy2(SAMPLES / "unreachable.src", tmp_path / "unreachable.src")
+    monkeypatch.setattr(pl, "TIME_IN_PARALLEL_POINTS", 2)
+    seen = []
+    monkeypatch.setattr(pl.forked, "start", lambda *a, _start=forked.start, **k: seen.append(_start(*a, **k)) or seen[-1])
+    result = postproc.convert(tmp_path / "unreachable.src", ROBOT, outdir=tmp_path / "out")
+    assert seen and seen[0].forked and seen[0]._pid is None  # started, then stopped and reaped
+    assert result.status == "refused" and result.timing is None
+    assert any(p.error and "unreachable" in p.message for p in result.problems)
+    assert not (tmp_path / "out" / "unreachable.src").exists()
