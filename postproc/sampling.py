@@ -32,9 +32,11 @@ def interior_samples(toolpath: Toolpath, sample_mm: float, sample_deg: float) ->
     if seg.size == 0:
         return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4)), np.zeros(0)
     # most CAM motions are shorter than one sample step: a cheap bound (chord length, and the
-    # rotation angle from the trace) keeps only the motions that may need samples
-    p_a, p_b = toolpath.target[seg - 1, :3], toolpath.target[seg, :3]
-    need = np.linalg.norm(p_b - p_a, axis=1) > sample_mm * (1 - 1e-9)
+    # rotation angle from the trace) keeps only the motions that may need samples; the bound
+    # is taken over whole arrays of neighbour differences (no gathers of the targets)
+    step = np.diff(toolpath.target, axis=0)  # (N-1, 6): motion k + 1 from motion k
+    chord2 = np.einsum("ij,ij->i", step[:, :3], step[:, :3])
+    need = chord2[seg - 1] > (sample_mm * (1 - 1e-9)) ** 2
     need |= np.isfinite(toolpath.aux[seg, 0])
     if toolpath.arc is not None:
         need |= np.isfinite(toolpath.arc[seg, 6])
@@ -42,9 +44,9 @@ def interior_samples(toolpath: Toolpath, sample_mm: float, sample_deg: float) ->
     if turning.any():
         # the turn between Rz(A)·Ry(B)·Rx(C) frames is at most |ΔA| + |ΔB| + |ΔC| (the distance
         # between rotations is invariant under products): most CAM steps turn less than a sample
-        d = toolpath.target[seg[turning], 3:] - toolpath.target[seg[turning] - 1, 3:]
+        d = step[:, 3:]
         d = np.abs(d - 360.0 * np.rint(d / 360.0)).sum(axis=1)
-        turning[np.flatnonzero(turning)[d <= sample_deg * (1 - 1e-6)]] = False
+        turning &= ~(d[seg - 1] <= sample_deg * (1 - 1e-6))
     if turning.any():
         k = seg[turning]
         Ra, Rb = rotation_from_abc(np.radians(toolpath.target[k - 1, 3:])), rotation_from_abc(np.radians(toolpath.target[k, 3:]))
