@@ -422,7 +422,7 @@ def _smooth(u, q, idx, qk, fixed, kstarts, k, iters: int):
     inv = 1.0 / den[free]
     for _ in range(iters):
         c = fit_many(uk, qk, kstarts)
-        e = eval_pieces(uk, c, k, u)
+        e = _eval_rows(uk, c, k, u)
         e -= q
         we = e * wl[:, None]
         num = _interval_sums(k, we, K)
@@ -667,24 +667,47 @@ def fit_many(x: np.ndarray, y: np.ndarray, starts: np.ndarray) -> np.ndarray:
 
 def _value_and_slope(x: np.ndarray, c: np.ndarray, k: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Values and first derivatives (m, n) of the cubic pieces (:func:`eval_pieces`, orders 0
-    and 1, sharing the gathers)."""
-    d = (s - x.take(k))[:, None]
-    c0 = c[0].take(k, axis=0)
-    c1 = c[1].take(k, axis=0)
-    c2 = c[2].take(k, axis=0)
-    v = c0 * d
-    v += c1
-    v *= d
-    v += c2
-    v *= d
-    v += c[3].take(k, axis=0)
-    c0 *= 3.0
-    c0 *= d
-    c1 *= 2.0
-    c0 += c1
-    c0 *= d
-    c0 += c2
-    return v, c0
+    and 1, sharing the gathers), as column-major views of (n, m) rows (see :func:`_eval_rows`)."""
+    d = s - x.take(k)
+    m, n = k.size, c.shape[2]
+    v = np.empty((n, m))
+    g = np.empty((n, m))
+    for j in range(n):  # the operations of the (m, n) form, one contiguous row per column
+        c0 = c[0, :, j].take(k)
+        c1 = c[1, :, j].take(k)
+        c2 = c[2, :, j].take(k)
+        vj = v[j]
+        np.multiply(c0, d, out=vj)
+        vj += c1
+        vj *= d
+        vj += c2
+        vj *= d
+        vj += c[3, :, j].take(k)
+        gj = g[j]
+        np.multiply(c0, 3.0, out=gj)
+        gj *= d
+        c1 *= 2.0
+        gj += c1
+        gj *= d
+        gj += c2
+    return v.T, g.T
+
+
+def _eval_rows(x: np.ndarray, c: np.ndarray, k: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """:func:`eval_pieces` of order 0, bit for bit, computed one column at a time on contiguous
+    rows (n, m) and returned as their column-major (m, n) view: the (m, 1) × (m, n) broadcasts
+    and (K, n) row gathers of the direct form cost about twice as much on long runs."""
+    d = s - x.take(k)
+    out = np.empty((c.shape[2], k.size))
+    for j in range(c.shape[2]):
+        v = out[j]
+        np.multiply(c[0, :, j].take(k), d, out=v)
+        v += c[1, :, j].take(k)
+        v *= d
+        v += c[2, :, j].take(k)
+        v *= d
+        v += c[3, :, j].take(k)
+    return out.T
 
 
 def eval_pieces(x: np.ndarray, c: np.ndarray, k: np.ndarray, s: np.ndarray, order: int = 0) -> np.ndarray:

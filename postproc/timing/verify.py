@@ -29,6 +29,7 @@ from postproc.timing.result import Verification, Worst
 TOLERANCE = 0.005  # 0.5 %
 RATE_HZ = 1000.0
 CHUNK = 8192  # samples per chunk: the rows of a chunk stay in the cache
+_ZERO1 = np.zeros(1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,7 +146,7 @@ class Rows:
 class Sampler:
     """Exact samples of a trajectory for the check (see the module doc): flat tables of every
     CP segment's gridpoints (times, s, ṡ, s̈), knots and spline coefficients (transposed:
-    one row per axis, the derivative's factors applied), per segment its start, duration,
+    one row per axis; the derivative factors 3, 2, 6 applied after the gather), per segment its start, duration,
     tool and programmed speed (when one speed holds for the whole segment)."""
 
     def __init__(self, trajectory, vel_cp: np.ndarray):
@@ -185,7 +186,7 @@ class Sampler:
             key_t.append(seg.t0 + seg.tk)
             ss.append(seg.s)
             sd.append(seg.sd)
-            sdd.append(np.r_[seg.sdd, 0.0])
+            sdd += (seg.sdd, _ZERO1)  # s̈ per gridpoint, 0 at the last (np.r_ per segment cost ~30 µs each)
             self.g_lo[i], self.g_hi[i] = g, g + G - 2
             g += G
             x = seg.spline.s_knots
@@ -215,9 +216,6 @@ class Sampler:
         self.c0, self.c1 = c0, c1
         self.c2 = np.ascontiguousarray(Cc[2].T)
         self.c3 = np.ascontiguousarray(Cc[3].T)
-        self.c0x3 = 3.0 * c0
-        self.c1x2 = 2.0 * c1
-        self.c0x6 = 6.0 * c0
         self.tcp_rows = kernels.tcp_joints(self.robot, trajectory.tools)
         # knot interval of every gridpoint's s (the first guess of the samples after it)
         gr = np.repeat(np.arange(cps.size), [segs[i].s.size for i in cps.tolist()])
@@ -290,18 +288,20 @@ class Sampler:
         t = np.arange(a0, a1, dtype=np.float64) / rate_hz
         m = t.shape[0]
         n = self.n
-        qd = np.zeros((n, m))
-        qdd = np.zeros((n, m))
         if self.S == 0 or m == 0:
-            return Rows(t, qd, qdd, np.zeros(0, np.int64), None, None)
+            return Rows(t, np.zeros((n, m)), np.zeros((n, m)), np.zeros(0, np.int64), None, None)
         A, B, off = self._counts(rate_hz)[1:]
         sid = self._count(A, a0, m)
         sid -= 1
         np.maximum(sid, 0, out=sid)  # at most S − 1: a count of S marks
         cpm = self.is_cp[sid]
-        if cpm.all():
+        if cpm.all():  # every row is written below: no zero fill
             ci = np.arange(m)
+            qd = np.empty((n, m))
+            qdd = np.empty((n, m))
         else:
+            qd = np.zeros((n, m))
+            qdd = np.zeros((n, m))
             ci = np.flatnonzero(cpm)
             # PTP moves (few samples): ruckig's polynomials, segment by segment
             pi = np.flatnonzero(~cpm)
@@ -344,15 +344,34 @@ class Sampler:
         end = tau >= dur
         any_end = bool(end.any())
         q1 = np.empty((n, ci.size))
+        tools = self.tool[sc]
+        one = tools[0] == tools[-1] and (tools == tools[0]).all()
+        # the TCP kernel's joint positions from the same gathers (one tool: the common case)
+        qrows = np.zeros((self.nr, ci.size)) if one else None
+        pos = set(self.tcp_rows) if one else set()
         for j in range(n):
-            b1 = self.c1x2[j].take(ki)
-            v = self.c0x3[j].take(ki)
+            # one gather per coefficient; the factors 3, 2, 6 applied to the gathered values
+            # ((3·c0)[k] is 3·(c0[k]) to the bit, so the same values as the scaled tables)
+            c0 = self.c0[j].take(ki)
+            b1 = self.c1[j].take(ki)
+            c2 = self.c2[j].take(ki)
+            if j in pos:
+                x = c0 * d
+                x += b1
+                x *= d
+                x += c2
+                x *= d
+                x += self.c3[j].take(ki)
+                qrows[j] = x
+            b1 *= 2.0
+            v = c0 * 3.0
             v *= d
             v += b1
             v *= d
-            v += self.c2[j].take(ki)  # q′_j
+            v += c2  # q′_j
             q1[j] = v
-            a = self.c0x6[j].take(ki)
+            a = c0
+            a *= 6.0
             a *= d
             a += b1  # q″_j
             a *= sd2
@@ -371,22 +390,21 @@ class Sampler:
             else:
                 qd[:, ci[end]] = 0.0
         # TCP speed ‖J_v(q) q′‖ ṡ, per tool
-        tools = self.tool[sc]
         speed = np.empty(ci.size)
-        one = tools[0] == tools[-1] and (tools == tools[0]).all()
         for tid in ([int(tools[0])] if one else np.unique(tools).tolist()):
             sel = slice(None) if one else np.flatnonzero(tools == tid)
-            kk, dd = (ki, d) if one else (ki[sel], d[sel])
-            qrows = np.zeros((self.nr, kk.size))
-            for j in self.tcp_rows:
-                v = self.c0[j].take(kk)
-                v *= dd
-                v += self.c1[j].take(kk)
-                v *= dd
-                v += self.c2[j].take(kk)
-                v *= dd
-                v += self.c3[j].take(kk)
-                qrows[j] = v
+            if not one:
+                kk, dd = ki[sel], d[sel]
+                qrows = np.zeros((self.nr, kk.size))
+                for j in self.tcp_rows:
+                    x = self.c0[j].take(kk)
+                    x *= dd
+                    x += self.c1[j].take(kk)
+                    x *= dd
+                    x += self.c2[j].take(kk)
+                    x *= dd
+                    x += self.c3[j].take(kk)
+                    qrows[j] = x
             tt = self.traj.tools[tid] if self.traj.tools.shape[0] else np.zeros(3)
             speed[sel] = kernels.tcp_speed(self.robot, qrows, q1[: self.nr] if one else q1[: self.nr, sel], tt)
         speed *= sd
