@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from postproc import forked
 from postproc.cell import Cell
 from postproc.configure import Problem
 from postproc.extract import extract
@@ -31,6 +32,7 @@ from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNR
 TWO_PI = 2.0 * math.pi
 FLAG_VERIFY = 1 << 8
 CHUNK_POINTS = 65536  # targets solved at once
+SOLVE_IN_PARALLEL_POINTS = 100_000  # programs at least this long are solved in two processes
 
 
 @dataclass(frozen=True)
@@ -90,35 +92,40 @@ def verify(
     report(~(da <= settings.rot_tol_rad), FLAG_VERIFY, f"a written orientation is off the intended one by more than {settings.rot_tol_rad} rad")
 
     # the nominal IK of the written targets gives the chosen joints
-    q = np.full((n, robot.n_axes), np.nan)
+    # the written targets solved in two halves on a long program, one in a forked child
+    q = forked.shared_full((n, robot.n_axes), np.nan) if n >= SOLVE_IN_PARALLEL_POINTS else np.full((n, robot.n_axes), np.nan)
     joint = tp.is_joint
     q[joint] = tp.joint_target[joint][:, : robot.n_axes]
     cart = np.flatnonzero(~joint)
     ptp_all = ~tp.continuous
     ptp_all[0] = True
-    for lo in range(0, cart.size, CHUNK_POINTS):  # bounded work arrays on long programs
-        part = cart[lo : lo + CHUNK_POINTS]
-        sol = robot.ik(tp.flange2robot[part])  # (M, B, n)
-        ptp_sel = ptp_all[part]
-        # PTP: S and T as written select the solution (the controller's rule)
-        ptp_idx = part[ptp_sel]
-        if ptp_idx.size:
-            S = np.where(tp.status[ptp_idx] >= 0, tp.status[ptp_idx], -1)
-            T = np.where(tp.turn[ptp_idx] >= 0, tp.turn[ptp_idx], -1)
-            given = (S >= 0) & (T >= 0)
-            chosen = np.full((ptp_idx.size, robot.n_axes), np.nan)
-            if given.any():
-                chosen[given] = robot.select_status_turn(sol[ptp_sel][given], S[given], T[given])
-            # without S/T the controller keeps the configuration it is in: nearest to the expected
-            rest = ~given
-            if rest.any():
-                chosen[rest] = _nearest(sol[ptp_sel][rest], expected_joints[ptp_idx[rest]])
-            q[ptp_idx] = chosen
-        # continuous: the solution nearest to the previous point's joints (sequential only
-        # across NaN gaps; vectorized by comparing with the expected previous joints)
-        cont_idx = part[~ptp_sel]
-        if cont_idx.size:
-            q[cont_idx] = _nearest(sol[~ptp_sel], expected_joints[cont_idx - 1])
+
+    def solve(first: int, stop: int) -> None:
+        for lo in range(first, stop, CHUNK_POINTS):  # bounded work arrays on long programs
+            part = cart[lo : min(lo + CHUNK_POINTS, stop)]
+            sol = robot.ik(tp.flange2robot[part])  # (M, B, n)
+            ptp_sel = ptp_all[part]
+            # PTP: S and T as written select the solution (the controller's rule)
+            ptp_idx = part[ptp_sel]
+            if ptp_idx.size:
+                S = np.where(tp.status[ptp_idx] >= 0, tp.status[ptp_idx], -1)
+                T = np.where(tp.turn[ptp_idx] >= 0, tp.turn[ptp_idx], -1)
+                given = (S >= 0) & (T >= 0)
+                chosen = np.full((ptp_idx.size, robot.n_axes), np.nan)
+                if given.any():
+                    chosen[given] = robot.select_status_turn(sol[ptp_sel][given], S[given], T[given])
+                # without S/T the controller keeps the configuration it is in: nearest to the expected
+                rest = ~given
+                if rest.any():
+                    chosen[rest] = _nearest(sol[ptp_sel][rest], expected_joints[ptp_idx[rest]])
+                q[ptp_idx] = chosen
+            # continuous: the solution nearest to the previous point's joints (sequential only
+            # across NaN gaps; vectorized by comparing with the expected previous joints)
+            cont_idx = part[~ptp_sel]
+            if cont_idx.size:
+                q[cont_idx] = _nearest(sol[~ptp_sel], expected_joints[cont_idx - 1])
+
+    forked.split(solve, cart.size, fork=n >= SOLVE_IN_PARALLEL_POINTS)
     # continuous motions longer than one sample step: the controller passes the samples in
     # between; follow them, each time the solution nearest to the previous sample, to the end
     seg_of, T_base, frac = interior_samples(tp, settings.sample_mm, settings.sample_deg)

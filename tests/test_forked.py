@@ -142,9 +142,11 @@ def _modes(monkeypatch, parallel: bool) -> None:
     import postproc.configure as cf
     import postproc.extract as ex
     import postproc.pipeline as pl
+    import postproc.verify as vf
 
     threshold = 2 if parallel else 10**12
     monkeypatch.setattr(ex, "POSES_IN_PARALLEL_POINTS", threshold)
+    monkeypatch.setattr(vf, "SOLVE_IN_PARALLEL_POINTS", threshold)
     monkeypatch.setattr(cf, "SOLVE_IN_PARALLEL_POINTS", threshold)
     monkeypatch.setattr(pl, "CORRECT_IN_PARALLEL_POINTS", threshold)
     monkeypatch.setattr(pl, "TIME_IN_PARALLEL_POINTS", threshold)
@@ -214,3 +216,17 @@ def test_timing_started_beside_the_checks_is_dropped_when_they_find_an_error(tmp
     assert result.status == "refused" and result.timing is None
     assert any(p.error and "unreachable" in p.message for p in result.problems)
     assert not (tmp_path / "out" / "unreachable.src").exists()
+
+
+@needs_fork
+@pytest.mark.parametrize("fault", ["wrong_status", "wrong_turn", "moved_target", "turned_target"])
+def test_verify_in_two_processes_catches_injected_faults(tmp_path: Path, monkeypatch, fault: str) -> None:
+    from tests.convert.test_verify import FAULTS, _inject, _setup
+
+    _modes(monkeypatch, True)
+    src = _setup(tmp_path, "dat_points" if fault in ("wrong_status", "wrong_turn") else "wrist_pass")
+    _inject(monkeypatch, FAULTS[fault])
+    result = postproc.convert(src, ROBOT, outdir=tmp_path / "out")
+    assert result.status == "refused"
+    assert any("verification" in p.message for p in result.errors), result.problems
+    assert not (tmp_path / "out").exists()
