@@ -49,6 +49,13 @@ def _min_margins(tp, chk) -> dict:
 
 def build_report(result) -> dict:
     """The report of a ``postproc.pipeline.ConvertResult``."""
+    doc = _head(result)
+    doc["motions"] = _motions(result)
+    return doc
+
+
+def _motions(result) -> list[dict]:
+    """One dict per motion (the report's ``motions``)."""
     tp = result.toolpath
     cfg = result.configuration
     chk = result.check
@@ -102,6 +109,16 @@ def build_report(result) -> dict:
             m["achievable_vel_cp"] = _r(achievable[i])
             m["limited"] = limited[i]
         motions.append(m)
+    return motions
+
+
+def _head(result) -> dict:
+    """Everything of the report but its motions."""
+    tp = result.toolpath
+    chk = result.check
+    robot = result.robot
+    flags = chk.flags
+    timing = result.timing
     counts: dict[str, int] = {}
     for i in range(16):
         bit = 1 << i
@@ -139,16 +156,83 @@ def build_report(result) -> dict:
             "verified": bool(timing.verification.passed),
         },
         "problems": problems,
-        "motions": motions,
     }
+
+
+
+
+def _number_texts(values: np.ndarray, decimals: bool = True) -> list[str]:
+    """JSON text of each value as ``_r`` writes it (``null`` for NaN and infinities);
+    ``decimals=False`` for values already rounded."""
+    isfinite = math.isfinite
+    if decimals:
+        return [repr(round(v, 6) + 0.0) if isfinite(v) else "null" for v in np.ravel(values).tolist()]
+    return [repr(v + 0.0) if isfinite(v) else "null" for v in np.ravel(values).tolist()]
+
+
+def _lists(texts: list[str], width: int) -> list[str]:
+    """JSON lists of ``width`` consecutive texts each."""
+    row = "[" + ",".join(["%s"] * width) + "]"
+    return [row % group for group in zip(*[iter(texts)] * width)]
+
+
+def _motion_rows(result) -> list[str]:
+    """The JSON text of each motion, the same as ``json.dumps(m, separators=(",", ":"))`` of
+    :func:`_motions`'s dicts, built column by column (no dict and no encoder call per motion)."""
+    tp = result.toolpath
+    cfg = result.configuration
+    chk = result.check
+    timing = result.timing
+    n = len(tp)
+    if n == 0:
+        return []
+    kinds = [json.dumps(k) for k in MOTION_KINDS]
+    approxes = [json.dumps(a or None) for a in APPROX_KINDS]
+    flag_text: dict[int, str] = {}
+    for bits in np.unique(chk.flags).tolist():
+        flag_text[bits] = json.dumps(flag_names(bits), separators=(",", ":"))
+    target = _lists(_number_texts(tp.target), 6)
+    target = ["null" if j else t for j, t in zip(tp.is_joint.tolist(), target)]
+    joints = _lists(_number_texts(np.round(np.degrees(cfg.joints), 6), decimals=False), cfg.joints.shape[1])
+    columns = [
+        [str(v) for v in tp.line.tolist()],
+        [kinds[k] for k in tp.kind.tolist()],
+        [approxes[a] for a in tp.approx.tolist()],
+        target,
+        joints,
+        [str(v) for v in cfg.status.tolist()],
+        [str(v) for v in cfg.turn.tolist()],
+        [str(v) for v in cfg.branch.tolist()],
+        _number_texts(tp.vel_cp),
+        [flag_text[b] for b in chk.flags.tolist()],
+        _number_texts(chk.wrist_deg),
+        _number_texts(chk.shoulder_mm),
+        _number_texts(chk.elbow_deg),
+        _number_texts(chk.limit_margin_deg),
+        [str(v) for v in tp.tool_id.tolist()],
+        [str(v) for v in tp.base_id.tolist()],
+    ]
+    template = ('{"line":%s,"kind":%s,"approx":%s,"target":%s,"joints_deg":%s,"status":%s,"turn":%s,"branch":%s,'
+                '"vel_cp":%s,"flags":%s,"margins":{"wrist_deg":%s,"shoulder_mm":%s,"elbow_deg":%s,"limit_deg":%s},'
+                '"tool":%s,"base":%s')
+    if result.correction_mm is not None:
+        template += ',"correction_mm":%s'
+        columns.append(_number_texts(result.correction_mm))
+    if result.clearance_mm is not None:
+        template += ',"min_clearance_mm":%s'
+        columns.append(_number_texts(result.clearance_mm))
+    if timing is not None:
+        template += ',"time_s":%s,"achievable_vel_cp":%s,"limited":%s'
+        columns.append(_number_texts(np.asarray(timing.time_s)))
+        columns.append(_number_texts(np.asarray(timing.achievable_vel_cp)))
+        columns.append(["true" if v else "false" for v in np.asarray(timing.limited, dtype=bool).tolist()])
+    template += "}"
+    return [template % row for row in zip(*columns)]
 
 
 def report_json(result) -> str:
     """The report as text: indented, with one line per motion (large programs stay readable)."""
-    doc = build_report(result)
-    motions = doc.pop("motions")
-    head = json.dumps(doc, indent=1)
-    # one encoder call for all rows (its C path), then a line per motion: "},{" occurs only
-    # between motions (the rows hold no list of objects and no free text)
-    rows = ("  " + json.dumps(motions, separators=(",", ":"))[1:-1].replace("},{", "},\n  {")) if motions else ""
-    return head[:-2] + ',\n "motions": [\n' + rows + ("\n" if rows else "") + " ]\n}\n"
+    head = json.dumps(_head(result), indent=1)
+    rows = _motion_rows(result)
+    body = ("  " + ",\n  ".join(rows) + "\n") if rows else ""
+    return head[:-2] + ',\n "motions": [\n' + body + " ]\n}\n"

@@ -1,0 +1,67 @@
+"""The JSON report's motion rows, built column by column, are the encoder's text of build_report."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import postproc
+from postproc.report import build_report, report_json
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "samples"
+ROBOT = "kuka_kr210_2"
+
+
+def _encoder_text(result) -> str:
+    """The report as the json encoder writes build_report's dict (one line per motion)."""
+    doc = build_report(result)
+    motions = doc.pop("motions")
+    head = json.dumps(doc, indent=1)
+    rows = ("  " + json.dumps(motions, separators=(",", ":"))[1:-1].replace("},{", "},\n  {")) if motions else ""
+    return head[:-2] + ',\n "motions": [\n' + rows + ("\n" if rows else "") + " ]\n}\n"
+
+
+CASES = {
+    "calibrated, timed": ("cone_spiral.src", {"calibration": SAMPLES / "calibration" / "kr210_2_geometric.toml"}),
+    "unreachable (NaN joints)": ("unreachable.src", {}),
+    "declared points": ("dat_points.src", {}),
+    "turns, limited speed": ("turn_change.src", {}),
+    "no timing": ("wrist_pass.src", {"settings": postproc.pipeline.Settings(timing=False)}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_report_rows_equal_the_encoders(tmp_path: Path, case: str) -> None:
+    name, options = CASES[case]
+    for f in SAMPLES.glob(Path(name).stem + ".*"):
+        shutil.copy2(f, tmp_path / f.name)
+    result = postproc.convert(tmp_path / name, ROBOT, outdir=tmp_path / "out", **options)
+    text = report_json(result)
+    assert text == _encoder_text(result)
+    doc = json.loads(text)
+    assert len(doc["motions"]) == len(result.toolpath)
+    if result.correction_mm is not None:
+        assert any(m["correction_mm"] is not None for m in doc["motions"])
+
+
+def test_report_rows_with_clearances(tmp_path: Path) -> None:
+    shutil.copy2(SAMPLES / "collision" / "forearm_box.src", tmp_path / "forearm_box.src")
+    result = postproc.convert(tmp_path / "forearm_box.src", ROBOT, outdir=tmp_path / "out",
+                              geometry=SAMPLES / "collision" / "forearm_box.toml", allow_collisions=True)
+    assert result.clearance_mm is not None
+    assert report_json(result) == _encoder_text(result)
+
+
+def test_number_texts_match_the_rounding_of_the_report() -> None:
+    from postproc.report import _number_texts, _r
+
+    rng = np.random.default_rng(3)
+    values = np.r_[rng.normal(scale=1e3, size=2000), rng.normal(scale=1e-5, size=200), 0.0, -0.0, -1e-9, 0.5e-6,
+                   1.0000005, 2.5e-7, np.nan, np.inf, -np.inf, 1e17]
+    got = _number_texts(values)
+    assert got == [json.dumps(_r(v)) for v in values.tolist()]
