@@ -438,16 +438,24 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
             out(f"; {ev.text} end of program", gl)
 
     v_last = math.nan
+    # plain Python values for the loop (a numpy scalar per read costs more than the work)
+    kinds_l, speeds_l = kinds.tolist(), speeds.tolist()
+    first_l, glines_l = first_move.tolist(), glines.tolist()
+    inline = opts.points == "inline"
+    event_at = [e.index for e in events] + [len(tp) + 1]
+    append_src, append_map = src.append, lmap.append
+    isfinite = math.isfinite
     for i in range(len(tp)):
-        while ev_pos < len(events) and events[ev_pos].index <= i:
+        while event_at[ev_pos] <= i:
             handle_event(events[ev_pos])
             ev_pos += 1
-        gl = int(glines[i])
-        for j in range(int(first_move[i]), int(first_move[i + 1])):
-            kind = int(kinds[j])
-            if kind != 2 and tgt_txt[j] == last_target:
+        gl = glines_l[i]
+        for j in range(first_l[i], first_l[i + 1]):
+            kind = kinds_l[j]
+            tj = tgt_txt[j]
+            if kind != 2 and tj == last_target:
                 continue  # a move to where the robot is (LinuxCNC's "G1" alone, rounding): none in KRL
-            last_target = tgt_txt[j]
+            last_target = tj
             if not approached:
                 out(f"PTP {point(j, tgt_txt)}", gl)  # the approach from home
                 approached = True
@@ -455,19 +463,21 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
             if kind == 0:
                 out(f"PTP {point(j, tgt_txt)} C_PTP", gl)
                 continue
-            v = speeds[j]
-            if v != v_last and math.isfinite(v) and v > 0:  # formatted only when it changes
+            v = speeds_l[j]
+            if v != v_last and isfinite(v) and v > 0:  # formatted only when it changes
                 v_last = v
                 vt = _num(min(v, opts.max_speed), 6)
                 if vt != vel_now:
                     out(f"$VEL.CP = {vt}", gl)
                     vel_now = vt
-            approx = "" if exact else " C_DIS"
             if kind == 2:
                 aux_ref = point(j, aux_txt)
-                out(f"CIRC {aux_ref}, {point(j, tgt_txt)}{approx}", gl)
+                out(f"CIRC {aux_ref}, {point(j, tgt_txt)}{'' if exact else ' C_DIS'}", gl)
+            elif inline:
+                append_src(("LIN " + tj) if exact else ("LIN " + tj + " C_DIS"))
+                append_map(gl)
             else:
-                out(f"LIN {point(j, tgt_txt)}{approx}", gl)
+                out(f"LIN {point(j, tgt_txt)}{'' if exact else ' C_DIS'}", gl)
     while ev_pos < len(events):
         handle_event(events[ev_pos])
         ev_pos += 1
