@@ -89,18 +89,24 @@ def emit_edits(
     if h is not None:
         edits[0].append(h)
     ptp = np.isin(toolpath.kind, list(PTP_KINDS)) & ~toolpath.is_joint
-    uses_binary = "'B" in src.text or "'b" in src.text
 
     # table rows
     row_sel = toolpath.ref_kind == REF_ROW
     rows = toolpath.ref[row_sel]
     if rows.size:
-        values = np.full((rows.size, 12), np.nan)
-        if new_targets is not None:
-            values[:, :6] = new_targets[row_sel]
+        # X..C (mm, deg) of the rows: the first 6 slots (no (N, 12) copy; no copy at all when
+        # every point is a table row)
+        if new_targets is None:
+            values = np.empty((rows.size, 0))
+        else:
+            values = new_targets if row_sel.all() else new_targets[row_sel]
         st_rows = ptp[row_sel]
-        s_new = np.where(st_rows, status[row_sel], -1)
-        t_new = np.where(st_rows, turn[row_sel], -1)
+        # S/T of the PTP rows, -1 elsewhere (int16: S is 0..7, T 0..63)
+        st_at = np.flatnonzero(st_rows) if row_sel.all() else np.flatnonzero(row_sel)[st_rows]
+        s_new = np.full(rows.size, -1, dtype=np.int16)
+        t_new = np.full(rows.size, -1, dtype=np.int16)
+        s_new[st_rows] = status[st_at]
+        t_new[st_rows] = turn[st_at]
         edits[0].extend(row_target_edits(src, rows, values, status=s_new, turn=t_new))
         # PTP rows written without S/T get them inserted
         table = src.motions
@@ -111,7 +117,7 @@ def emit_edits(
             edits[0].append(_st_insert(brace, int(s_new[k]), int(t_new[k]), True))
 
         if new_targets is not None:
-            edits[0].extend(_missing_field_inserts(src, rows, values[:, :6], table))
+            edits[0].extend(_missing_field_inserts(src, rows, values, table))
 
     # structured inline motions
     inline = toolpath.ref_kind == REF_INLINE
@@ -153,6 +159,9 @@ def emit_edits(
         wanted[sym] = (*st_pair, i)
     if wanted:
         decls = _declarations(programs)
+        # per program: does it write S/T binary ('B010')? A search of the whole text, so
+        # only done where a declared point needs it
+        binary_in: dict[int, bool] = {}
         for sym, (s, t, i) in wanted.items():
             name = toolpath.symbols[sym]
             found = decls.get(name)
@@ -160,7 +169,9 @@ def emit_edits(
                 continue
             p_index, agg = found
             prog = programs[p_index]
-            binary = ("'B" in prog.text or "'b" in prog.text) if p_index > 0 else uses_binary
+            if p_index not in binary_in:
+                binary_in[p_index] = "'B" in prog.text or "'b" in prog.text
+            binary = binary_in[p_index]
             edits[p_index].extend(_aggregate_st_edits(prog, agg, s, t, binary))
     return EmitResult(tuple(tuple(e) for e in edits), tuple(conflicts))
 
@@ -183,16 +194,23 @@ def _aggregate_target_edits(program: Program, agg: Aggregate, target: np.ndarray
 
 
 def _missing_field_inserts(program: Program, rows: np.ndarray, values: np.ndarray, table) -> list[Edit]:
-    """Fields X..C that a partial table row lacks but that now have a new value."""
+    """Fields X..C that a partial Cartesian table row lacks but that now have a new value
+    (``values`` (len(rows), 6) mm/deg, NaN: unchanged)."""
     from postproc.krl.ir import MASK_AXIS
 
     out: list[Edit] = []
-    present = (table.mask[rows][:, None].astype(np.int64) >> np.arange(6)[None, :]) & 1
-    need = np.isfinite(values) & (present == 0) & ((table.mask[rows] & MASK_AXIS) == 0)[:, None]
-    for k in np.flatnonzero(need.any(axis=1)).tolist():
+    mask = table.mask[rows]
+    # only rows without all of X..C can lack one: few, so the (K, 6) work is small
+    cand = np.flatnonzero(((mask & MASK_AXIS) == 0) & ((mask & 0x3F) != 0x3F))
+    if cand.size == 0:
+        return out
+    present = (mask[cand][:, None].astype(np.int64) >> np.arange(6)[None, :]) & 1
+    need = np.isfinite(values[cand]) & (present == 0)
+    for i in np.flatnonzero(need.any(axis=1)).tolist():
+        k = int(cand[i])
         r = int(rows[k])
         brace = program.text.rindex("}", int(table.start[r]), int(table.end[r]))
-        text = "".join(f", {_XYZABC[j]} {format_number(values[k, j])}" for j in np.flatnonzero(need[k]).tolist())
+        text = "".join(f", {_XYZABC[j]} {format_number(values[k, j])}" for j in np.flatnonzero(need[i]).tolist())
         out.append(Edit(brace, brace, text))
     return out
 

@@ -1,18 +1,26 @@
 """Numbers of many MotionTable rows rewritten at once, with numpy instead of a loop per row.
 
 A calibrated CAM program changes every coordinate of every row: a million rows, six numbers
-each. ``row_number_edits`` finds the number tokens of the rows (``NAME <blanks> [+-]digits.digits``
-inside the row's braces, as the regular path's field pattern), maps each to its slot and
-returns one :class:`BulkEdit` holding every replaced token; ``format_numbers_ascii`` writes
-the new numbers as bytes (the same digits as ``format_number``: the value rounded to 4
-decimals, ``-0`` written as ``0``); ``apply_bulk`` assembles the output bytes in chunks.
+each. ``row_number_edits`` scans the rows' text in bounded chunks (``ROW_CHUNK`` rows, at most
+``SPAN_CHUNK`` chars), finds the number tokens inside each row's braces (``NAME <blanks>
+[+-]digits.digits``, as the regular path's field pattern), maps each to its slot and returns
+one :class:`BulkEdit` holding every replaced token compactly: its text position, its old
+length and the new value as a scaled integer (value * 10**4, rounded as ``np.round``).
+``apply_bulk`` writes the new numbers (fixed-width records, 4 digits per table lookup) and
+gathers the output bytes chunk by chunk (``OUTPUT_CHUNK`` source chars) straight into the
+buffer of the bytes it returns: no full-size temporary exists besides the output itself.
+Numbers have the digits of the regular path's ``format_numbers`` (the value rounded to 4
+decimals as ``np.round``, ``-0`` written as ``0``); ``format_numbers_ascii`` is the same
+writer for any array of floats.
 
 Rows it is not sure of (exponents, a bit-string or changed S/T, a name it does not know, a
-field given twice) are left to the regular path, which handles every form.
+number that is not a field, a field given twice, a value of 214 km or more) are left to the
+regular path, which handles every form.
 """
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,264 +29,480 @@ from postproc.krl.fastpath import SLOT_OF
 from postproc.krl.ir import MASK_AXIS, Program
 
 DECIMALS = 4
-OUTPUT_CHUNK = 8_000_000  # output bytes assembled at once
+ROW_CHUNK = 16384  # rows scanned at once (bounded work arrays)
+SPAN_CHUNK = 4_000_000  # text chars scanned at once, beyond the first row of a chunk
+OUTPUT_CHUNK = 262144  # source chars assembled at once
+_INT32_MAX = 2**31 - 1
+_EXACT = 2**52  # |scaled| below this: the scaled integer's digits are what "%.Nf" writes
+
+# "0000".."9999" as native uint32: one lookup writes 4 digits
+_D4 = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode("ascii"), dtype=np.uint32).copy()
 
 
 @dataclass(frozen=True, eq=False)
 class BulkEdit:
-    """Replacements of char ranges ``[starts[k], ends[k])`` by ``data[offsets[k]:offsets[k+1]]``
-    (ASCII bytes), sorted, not overlapping."""
+    """Replacements of char ranges ``[starts[k], starts[k] + old_lengths[k])`` by the number
+    ``scaled[k] / 10**decimals`` written with ``decimals`` decimals (``new_lengths[k]`` chars),
+    sorted by start, not overlapping.
+
+    ``starts`` int32 (int64 for texts of 2**31 chars or more), ``old_lengths`` and
+    ``new_lengths`` uint8, ``scaled`` int32 or int64 (the value times 10**decimals, rounded
+    half to even as ``np.round``)."""
 
     starts: np.ndarray
-    ends: np.ndarray
-    data: np.ndarray  # uint8
-    offsets: np.ndarray
+    old_lengths: np.ndarray
+    scaled: np.ndarray
+    new_lengths: np.ndarray
+    decimals: int = DECIMALS
 
     def __len__(self) -> int:
         return int(self.starts.shape[0])
 
+    @property
+    def ends(self) -> np.ndarray:
+        """(K,) int64 ends of the replaced ranges (exclusive, chars)."""
+        return self.starts.astype(np.int64) + self.old_lengths
+
     def texts(self) -> list[str]:
-        raw = self.data.tobytes().decode("ascii")
-        o = self.offsets.tolist()
-        return [raw[o[k] : o[k + 1]] for k in range(len(self))]
+        """The replacement texts, one str per token (the slow path's form)."""
+        if len(self) == 0:
+            return []
+        rec, width, lengths = _records(self.scaled, self.decimals)
+        first = np.arange(len(self), dtype=np.int64) * width + (width - lengths)
+        raw = _gather(rec, first, lengths).tobytes().decode("ascii")  # the records' padding is undefined
+        off = (np.cumsum(lengths) - lengths).tolist()
+        return [raw[s : s + n] for s, n in zip(off, lengths.tolist())]
+
+
+def _scale(values: np.ndarray, decimals: int) -> np.ndarray:
+    """``values`` times 10**decimals rounded half to even, as float64: ``np.round``'s
+    intermediate, so the digits are the ones ``format_numbers`` writes."""
+    return np.rint(np.asarray(values, dtype=np.float64) * (10.0**decimals))
+
+
+def _records(k: np.ndarray, decimals: int) -> tuple[np.ndarray, int, np.ndarray]:
+    """ASCII of the scaled integers ``k`` (M,) (|k| < 2**52): fixed-width records, the number
+    right-aligned in each (flat uint8 (M * width,), bytes left of a number are undefined), the
+    record width and the lengths (M,) int64 of the numbers (``[-]digits[.decimals]``)."""
+    m = k.shape[0]
+    if m == 0:
+        return np.zeros(0, dtype=np.uint8), 1, np.zeros(0, dtype=np.int64)
+    neg = k < 0
+    a = np.abs(k)
+    if decimals:
+        ip, fp = np.divmod(a, 10**decimals)
+    else:
+        ip, fp = a, a
+    top = int(ip.max(initial=0))
+    n_max = len(str(top))
+    nd = np.ones(m, dtype=np.int64)
+    for j in range(1, n_max):
+        nd += ip >= 10**j
+    groups_ip = -(-n_max // 4)
+    dot = max(4 * groups_ip, n_max + 1)  # the '.' (or the end): room for the digits and a sign
+    width = dot + (1 + decimals if decimals else 0)
+    rec = np.empty(m * width + 4, dtype=np.uint8)  # +4: the last record's 4-byte writes
+
+    def put4(col: int, group: np.ndarray) -> None:
+        # 4 digits at byte col of every record: a strided (unaligned) uint32 view
+        view = np.ndarray((m,), dtype=np.uint32, buffer=rec, offset=col, strides=(width,))
+        view[:] = _D4[group]
+
+    # fraction groups of 4 from the right; the leftmost one's padding zeros are overwritten below
+    for g in range(-(-decimals // 4)):
+        put4(width - 4 * g - 4, (fp // 10 ** (4 * g)) % 10000 if g else fp % 10000)
+    for g in range(groups_ip):
+        part = ip // 10 ** (4 * g) if g else ip
+        put4(dot - 4 * g - 4, part % 10000 if (g + 1) * 4 < n_max else part)
+    if decimals:
+        rec[dot : m * width : width] = 46  # '.'
+    where = np.flatnonzero(neg)
+    rec[where * width + dot - 1 - nd[where]] = 45  # '-'
+    lengths = nd + neg + (1 + decimals if decimals else 0)
+    return rec[: m * width], width, lengths
 
 
 def format_numbers_ascii(values: np.ndarray, decimals: int = DECIMALS) -> tuple[np.ndarray, np.ndarray]:
-    """ASCII digits of ``values`` (M,) with ``decimals`` decimals, concatenated, and their
-    lengths (M,): ``f"{round(v, decimals):.{decimals}f}"`` for |v| < 1e15, ``-0`` as ``0``."""
+    """ASCII digits of ``values`` (M,) with ``decimals`` decimals, concatenated (uint8), and their
+    lengths (M,) int64: the texts of ``format_numbers`` (rounded as ``np.round``, ``-0`` as ``0``),
+    for every float (values too large for the integer path, NaN and inf are formatted by Python)."""
+    from postproc.krl.emit import format_numbers
+
     v = np.asarray(values, dtype=np.float64).ravel()
-    if v.size > FORMAT_CHUNK:
-        parts = [_format_ascii(v[i : i + FORMAT_CHUNK], decimals) for i in range(0, v.size, FORMAT_CHUNK)]
-        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
-    return _format_ascii(v, decimals)
+    data_parts, len_parts = [], []
+    for lo in range(0, max(v.size, 1), FORMAT_CHUNK):
+        part = v[lo : lo + FORMAT_CHUNK]
+        y = _scale(part, decimals)
+        odd = ~(np.abs(y) < _EXACT)  # NaN, inf, huge: Python formats them
+        k = np.where(odd, 0, y).astype(np.int64)
+        rec, width, lengths = _records(k, decimals)
+        src = rec
+        first = np.arange(part.size, dtype=np.int64) * width + (width - lengths)
+        if odd.any():
+            where = np.flatnonzero(odd)
+            extra = [t.encode("ascii") for t in format_numbers(part[where], decimals)]
+            first[where] = rec.size + np.r_[0, np.cumsum([len(t) for t in extra])[:-1]].astype(np.int64)
+            lengths[where] = [len(t) for t in extra]
+            src = np.concatenate([rec, np.frombuffer(b"".join(extra), dtype=np.uint8)])
+        data_parts.append(_gather(src, first, lengths))
+        len_parts.append(lengths)
+    if len(data_parts) == 1:
+        return data_parts[0], len_parts[0]
+    return np.concatenate(data_parts), np.concatenate(len_parts)
 
 
 FORMAT_CHUNK = 262144
 
 
-def _format_ascii(v: np.ndarray, decimals: int) -> tuple[np.ndarray, np.ndarray]:
-    m = v.shape[0]
-    scale = 10**decimals
-    k = np.rint(np.abs(v) * scale).astype(np.int64)
-    neg = (v < 0) & (k != 0)
-    ip, fp = np.divmod(k, scale)
-    nd = np.ones(m, dtype=np.int64)
-    p = 10
-    while (ip >= p).any():
-        nd += ip >= p
-        p *= 10
-    width = 1 + int(nd.max(initial=1)) + 1 + decimals
-    chars = np.zeros((m, width), dtype=np.uint8)
-    col = width - 1
-    for _ in range(decimals):
-        fp, d = np.divmod(fp, 10)
-        chars[:, col] = 48 + d
-        col -= 1
-    chars[:, col] = 46  # '.'
-    col -= 1
-    for j in range(int(nd.max(initial=1))):
-        ip, d = np.divmod(ip, 10)
-        chars[:, col - j] = np.where(j < nd, 48 + d, 0)
-    sign_col = col - nd  # (m,) the column left of the first digit
-    chars[np.arange(m)[neg], sign_col[neg]] = 45  # '-'
-    lengths = nd + 1 + decimals + neg
-    keep = np.arange(width)[None, :] >= (width - lengths)[:, None]
-    return chars[keep], lengths
+def _gather(src: np.ndarray, piece_src: np.ndarray, piece_len: np.ndarray, out: np.ndarray | None = None,
+            ramp: np.ndarray | None = None) -> np.ndarray:
+    """The pieces ``src[piece_src[i] : piece_src[i] + piece_len[i]]`` concatenated (uint8),
+    into ``out`` where given: one index per output byte. ``ramp``: ``np.arange`` (int64) of
+    at least the output's size, reused between calls."""
+    piece_len = piece_len.astype(np.int64, copy=False)
+    total = int(piece_len.sum())
+    if out is None:
+        out = np.empty(total, dtype=np.uint8)
+    if total == 0:
+        return out
+    if ramp is None or ramp.size < total:
+        ramp = np.arange(total, dtype=np.int64)
+    off = np.cumsum(piece_len)
+    off -= piece_len  # where each piece starts in the output
+    idx = np.repeat(piece_src.astype(np.int64, copy=False) - off, piece_len)
+    idx += ramp[:total]
+    np.take(src, idx, out=out, mode="clip")  # indices are in range; "clip" writes out unbuffered
+    return out
 
 
-# field name -> key: first char * 256 + second char (upper case), the names the table knows
-_KEYS: dict[int, tuple[int, int]] = {}  # key -> (slot, axis: 0 cart, 1 axis, 2 either)
+# field names as key (first char * 256 + second char, upper case) -> slot (-1: S or T, never
+# rewritten here; -2: unknown) and kind (0 Cartesian, 1 axis, 2 either)
+_KEY_SLOT = np.full(65536, -2, dtype=np.int8)
+_KEY_AXIS = np.full(65536, 2, dtype=np.int8)
 for _name, (_slot, _axis) in SLOT_OF.items():
     _u = _name.upper()
-    _KEYS[ord(_u[0]) * 256 + (ord(_u[1]) if len(_u) > 1 else 0)] = (_slot, 2 if _axis is None else int(bool(_axis)))
+    _key = ord(_u[0]) * 256 + (ord(_u[1]) if len(_u) > 1 else 0)
+    _KEY_SLOT[_key] = _slot
+    _KEY_AXIS[_key] = 2 if _axis is None else int(bool(_axis))
 for _name in ("S", "T"):  # known, never rewritten here (a changed S/T takes the regular path)
-    _KEYS[ord(_name) * 256] = (-1, 2)
-_KEY_LIST = np.array(sorted(_KEYS), dtype=np.int64)
-_KEY_SLOT = np.array([_KEYS[k][0] for k in sorted(_KEYS)], dtype=np.int64)
-_KEY_AXIS = np.array([_KEYS[k][1] for k in sorted(_KEYS)], dtype=np.int64)
+    _KEY_SLOT[ord(_name) * 256] = -1
 
 
-ROW_CHUNK = 65536  # rows scanned at once (bounded work arrays)
+def _alpha(c: np.ndarray) -> np.ndarray:
+    return ((c | 32) - 97).astype(np.uint8) < 26
 
 
-def row_number_edits(program: Program, rows: np.ndarray, values: np.ndarray, changed: np.ndarray) -> tuple[BulkEdit | None, np.ndarray]:
+def _alnum(c: np.ndarray) -> np.ndarray:
+    return _alpha(c) | ((c - 48).astype(np.uint8) < 10)
+
+
+def _blank(c: np.ndarray) -> np.ndarray:
+    return (c == 32) | (c == 9)
+
+
+def row_number_edits(
+    program: Program, rows: np.ndarray, values: np.ndarray, changed: np.ndarray, select: np.ndarray | None = None
+) -> tuple[BulkEdit | None, np.ndarray]:
     """(one BulkEdit of the changed numbers of ``rows``, mask (len(rows),) of the rows it could
-    not take). ``values`` (len(rows), width) in slot order, ``changed`` (len(rows), width) bool.
-    Requires an ASCII text (else every row is left to the regular path)."""
+    not take). ``values`` (len(rows), width) mm/deg in slot order, ``changed`` (len(rows), width)
+    bool; ``select``: the indices into ``rows`` to write (default: those with a change).
+    Requires an ASCII text (else every selected row is left to the regular path)."""
     text = program.text
-    todo = np.flatnonzero(changed.any(axis=1))
+    table = program.motions
+    rows = np.asarray(rows, dtype=np.int64)
     left = np.zeros(len(rows), dtype=bool)
+    todo = np.flatnonzero(changed.any(axis=1)) if select is None else np.asarray(select, dtype=np.int64)
     if todo.size == 0:
         return None, left
     if not text.isascii():
         left[todo] = True
         return None, left
-    b = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
-    opens = np.flatnonzero(b == 123)  # '{'
-    closes = np.flatnonzero(b == 125)  # '}'
-    parts_s, parts_e, parts_v = [], [], []
-    for lo in range(0, todo.size, ROW_CHUNK):
-        t = todo[lo : lo + ROW_CHUNK]
-        got = _scan(b, opens, closes, program, rows[t], changed[t])
-        if got is None:
-            continue
-        bad, k_rows, slot, starts, ends = got
+    rs_all = table.start[rows[todo]].astype(np.int64, copy=False)
+    if todo.size > 1 and (rs_all[1:] < rs_all[:-1]).any():  # rows given out of text order
+        order = np.argsort(rs_all, kind="stable")
+        todo, rs_all = todo[order], rs_all[order]
+    cap = int(np.count_nonzero(changed[todo]))  # at most one token per changed value
+    pos_type = np.int32 if len(text) <= _INT32_MAX else np.int64
+    starts = np.empty(cap, dtype=pos_type)
+    old_len = np.empty(cap, dtype=np.uint8)
+    scaled = np.empty(cap, dtype=np.int32)
+    new_len = np.empty(cap, dtype=np.uint8)
+    fill = 0
+    lo = 0
+    while lo < todo.size:
+        hi = min(lo + ROW_CHUNK, todo.size)
+        hi = max(lo + 1, min(hi, int(np.searchsorted(rs_all, rs_all[lo] + SPAN_CHUNK, side="right"))))
+        t = todo[lo:hi]
+        r = rows[t]
+        rs = rs_all[lo:hi]
+        re = table.end[r].astype(np.int64, copy=False)
+        # a row given twice (or statements that overlap): the regular path decides
+        clash = np.flatnonzero(rs[1:] < re[:-1])
+        left[t[clash]] = True
+        left[t[clash + 1]] = True
+        if hi < todo.size and rs_all[hi] < re[-1]:
+            left[t[-1]] = left[todo[hi]] = True
+        a, z = int(rs[0]), int(re.max())
+        seg = np.frombuffer(text[a:z].encode("ascii"), dtype=np.uint8)
+        axis_row = (table.mask[r] & MASK_AXIS) != 0
+        bad, own, slot, tok_start, tok_end = _scan(seg, rs - a, re - a, axis_row, changed[t], left[t])
+        # the new values as integers of 1e-4 mm/deg; larger ones (214 km) take the regular path
+        y = _scale(values[t[own], slot], DECIMALS)
+        big = ~(np.abs(y) <= _INT32_MAX)
+        if big.any():
+            bad[own[big]] = True
+        keep = ~bad[own]
+        k = y[keep].astype(np.int32)
+        n = k.size
+        starts[fill : fill + n] = tok_start[keep] + a
+        old_len[fill : fill + n] = tok_end[keep] - tok_start[keep]
+        scaled[fill : fill + n] = k
+        new_len[fill : fill + n] = _lengths(k, DECIMALS)
+        fill += n
         left[t[bad]] = True
-        keep = ~bad[k_rows]
-        parts_s.append(starts[keep])
-        parts_e.append(ends[keep])
-        parts_v.append(values[t][k_rows[keep], slot[keep]])
-    if not parts_s or sum(x.size for x in parts_s) == 0:
+        lo = hi
+    if fill == 0:
         return None, left
-    starts = np.concatenate(parts_s)
-    ends = np.concatenate(parts_e)
-    new_values = np.concatenate(parts_v)
-    if starts.size > 1 and not (starts[1:] >= starts[:-1]).all():  # rows given out of text order
-        order = np.argsort(starts, kind="stable")
-        starts, ends, new_values = starts[order], ends[order], new_values[order]
-    data, lengths = format_numbers_ascii(new_values)
-    offsets = np.r_[0, np.cumsum(lengths)]
-    return BulkEdit(starts, ends, data, offsets.astype(np.int64)), left
+    if fill < 0.9 * cap:  # many rows left to the regular path: give the unused room back
+        starts, old_len, scaled, new_len = (x[:fill].copy() for x in (starts, old_len, scaled, new_len))
+    else:  # views: a copy would need both at once
+        starts, old_len, scaled, new_len = (x[:fill] for x in (starts, old_len, scaled, new_len))
+    return BulkEdit(starts, old_len, scaled, new_len, DECIMALS), left
 
 
-def _scan(b: np.ndarray, opens: np.ndarray, closes: np.ndarray, program: Program, r: np.ndarray, changed: np.ndarray):
-    """Number tokens of the bodies of table rows ``r`` (M,): (bad (M,), and per token to
-    replace: its row (index into r), slot, text start and end)."""
-    table = program.motions
-    m = r.size
-    row_start = table.start[r].astype(np.int64)
-    row_end = table.end[r].astype(np.int64)
-    oi = np.searchsorted(opens, row_start)
-    body_start = np.where(oi < opens.size, opens[np.minimum(oi, opens.size - 1)], -1) + 1
-    ci = np.searchsorted(closes, body_start)
-    body_end = np.where(ci < closes.size, closes[np.minimum(ci, closes.size - 1)], -1)
-    bad = (body_start <= 0) | (body_start > row_end) | (body_end < body_start) | (body_end > row_end)
+def _lengths(k: np.ndarray, decimals: int) -> np.ndarray:
+    """Chars (M,) int64 of the scaled integers ``k`` written with ``decimals`` decimals, as
+    ``_records`` writes them: sign, integer digits, '.', decimals."""
+    a = np.abs(k.astype(np.int64))
+    n = (k < 0).astype(np.int64) + (1 + (1 + decimals if decimals else 0))
+    p = 10 ** (decimals + 1)  # a >= p: a second integer digit, and so on
+    top = int(a.max(initial=0))
+    while p <= top:
+        n += a >= p
+        p *= 10
+    return n
 
-    # the bodies' bytes gathered (body k at [gs[k], gs[k] + len)), a 0 after each
-    blen = np.where(bad, 0, body_end - body_start)
-    gs = np.r_[0, np.cumsum(blen + 1)[:-1]]
-    total = int(blen.sum() + m)
-    src_idx = np.repeat(body_start - gs, blen + 1)
-    src_idx += np.arange(total, dtype=np.int64)
-    gathered = b[np.minimum(src_idx, b.size - 1)]
-    del src_idx
-    gathered[gs + blen] = 0
-    digit = (gathered >= 48) & (gathered <= 57)
-    num = digit | (gathered == 46)
-    low = gathered | 32
-    alpha = (low >= 97) & (low <= 122)
-    alnum = alpha | digit
-    blank = (gathered == 32) | (gathered == 9)
+
+def _scan(seg: np.ndarray, rs: np.ndarray, re: np.ndarray, axis_row: np.ndarray, changed: np.ndarray, skip: np.ndarray):
+    """Number tokens of the bodies of rows with spans ``[rs, re)`` (M,), sorted, chars of
+    ``seg`` (the text from the first row's start, uint8); rows ``skip`` (M,) are not looked at:
+    (bad (M,), and per token to replace: its row (index into the M rows), slot, start and end
+    in ``seg``)."""
+    m = rs.size
+    opens = np.flatnonzero(seg == 123)  # '{'
+    closes = np.flatnonzero(seg == 125)  # '}'
+    # the body: after the row's first '{', up to the next '}', both inside the row
+    oi = np.searchsorted(opens, rs)
+    ob = opens[np.minimum(oi, opens.size - 1)] if opens.size else np.zeros(m, dtype=np.int64)
+    bad = skip | (oi >= opens.size) | (ob >= re)
+    bs = np.where(bad, rs, ob + 1)
+    ci = np.searchsorted(closes, bs)
+    cb = closes[np.minimum(ci, closes.size - 1)] if closes.size else np.zeros(m, dtype=np.int64)
+    bad |= (ci >= closes.size) | (cb >= re)
+    be = np.where(bad, bs, cb)
+    bs = np.where(bad, rs, bs)  # bad rows: an empty body at the row start (bs stays sorted)
+
+    # runs of digits and dots: their edges alternate, starts first
+    num = ((seg - 48).astype(np.uint8, copy=False) < 10) | (seg == 46)
     edge = np.flatnonzero(num[1:] != num[:-1]) + 1
-    run_start = edge[num[edge]]
-    run_end = edge[~num[edge]]
     if num[0]:
-        run_start = np.r_[0, run_start]
-    if run_end.size < run_start.size:
-        run_end = np.r_[run_end, total]
-    prev = np.maximum(run_start - 1, 0)
-    value = ~alnum[prev] | (run_start == 0)  # a run inside a name ("E1", "A1") is not a value
-    run_start, run_end, prev = run_start[value], run_end[value], prev[value]
-    signed = (gathered[prev] == 45) | (gathered[prev] == 43)
-    tok_start = np.where(signed, prev, run_start)
-    before = np.maximum(tok_start - 1, 0)
-    ok = (tok_start >= 1) & blank[before]
-    # the name: the alphanumeric run that ends where the blanks before the token start
-    # (stepped back token by token: blanks and names are a few chars)
-    name_end = before.copy()
-    on = np.flatnonzero(ok)
+        edge = np.r_[0, edge]
+    if edge.size % 2:
+        edge = np.r_[edge, seg.size]
+    run_start, run_end = edge[0::2], edge[1::2]
+    # only value runs inside the bodies count (the text between rows is not looked at); a run
+    # inside a name ("E1", "A1", 'B010') is not a value
+    own = np.searchsorted(bs, run_start, side="right") - 1
+    pc = seg[run_start - 1]  # a run inside a body has a char before it
+    take = (own >= 0) & ~_alnum(pc)
+    take &= run_start < be[np.maximum(own, 0)]
+    take = np.flatnonzero(take)
+    run_start, run_end, own, pc = run_start[take], run_end[take], own[take], pc[take]
+    tok_start = run_start - ((pc == 45) | (pc == 43))  # the sign
+    ok = _blank(seg[tok_start - 1])
+    # the name: the alphanumeric run that ends where the blanks before the token start (stepped
+    # back: blanks are a char or two; the '{' stops every walk)
+    name_end = tok_start - 1 - ok
+    on = np.flatnonzero(ok & _blank(seg[name_end]))
     while on.size:
-        on = on[blank[name_end[on]] & (name_end[on] > 0)]
         name_end[on] -= 1
-    name_end[~ok] = -1
-    name_start = name_end.copy()
-    on = np.flatnonzero(ok)
-    for _ in range(3):  # names of the table are 1 or 2 chars; a third one makes it unknown
-        on = on[(name_start[on] > 0) & alnum[np.maximum(name_start[on] - 1, 0)]]
-        name_start[on] -= 1
-    name_len = name_end - name_start + 1
-    ok &= (name_end >= 0) & (name_len >= 1) & (name_len <= 2) & alpha[np.maximum(name_start, 0)]
-    c0 = gathered[np.maximum(name_start, 0)].astype(np.int64) & ~32
-    c1 = np.where(name_len == 2, gathered[np.minimum(name_start + 1, total - 1)].astype(np.int64), 0)
-    c1 = np.where((c1 >= 97) & (c1 <= 122), c1 & ~32, c1)
-    key = c0 * 256 + c1
-    ki = np.minimum(np.searchsorted(_KEY_LIST, key), _KEY_LIST.size - 1)
-    known = ok & (_KEY_LIST[ki] == key)
-    # exponents, or a value glued to more text: the regular path
-    after = np.minimum(run_end, total - 1)
-    odd = ok & (((gathered[after] | 32) == 101) | alnum[after])
-    tok_owner = np.searchsorted(gs, run_start, side="right") - 1
-    bad |= np.bincount(tok_owner[(ok & ~known) | odd], minlength=m) > 0
-    slot = _KEY_SLOT[ki]
-    axis_of_row = ((table.mask[r] & MASK_AXIS) != 0).astype(np.int64)
-    want = _KEY_AXIS[ki]
-    use = known & ~odd & ((want == 2) | (want == axis_of_row[tok_owner])) & (slot >= 0)
-    owner_u, slot_u = tok_owner[use], slot[use]
-    # a field given twice in a row: the regular path decides
+        on = on[_blank(seg[name_end[on]])]
+    # names of the table are 1 or 2 chars: a third one makes the name unknown
+    name_start = name_end - _alnum(seg[name_end - 1])
+    c0 = seg[name_start]
+    two = name_end > name_start
+    c1 = np.where(two, seg[np.minimum(name_start + 1, seg.size - 1)], 0)
+    ok &= _alpha(c0) & _alnum(seg[name_end]) & ~_alnum(seg[name_start - 1])
+    key = (c0 & 0xDF).astype(np.int64) * 256 + np.where(_alpha(c1), c1 & 0xDF, c1)
+    slot = _KEY_SLOT[key]
+    # exponents, a value glued to more text, a long token: the regular path
+    good = ok & (slot > -2) & ~_alnum(seg[run_end]) & (run_end - tok_start <= 255)
+    bad |= np.bincount(own[~good], minlength=m) > 0  # every value must be a field the path knows
+    want = _KEY_AXIS[key]
     width = changed.shape[1]
-    found = np.bincount(owner_u * width + slot_u, minlength=m * width).reshape(m, width)
+    use = np.flatnonzero(good & (slot >= 0) & (slot < width) & ((want == 2) | (want == axis_row[own])))
+    own_u, slot_u = own[use], slot[use].astype(np.int64)
+    # a field given twice in a row: the regular path decides
+    found = np.bincount(own_u * width + slot_u, minlength=m * width).reshape(m, width)
     bad |= (found > 1).any(axis=1)
     bad |= (changed & (found == 0)).any(axis=1)  # every changed value needs its token
-    rep = changed[owner_u, slot_u]
-    owner_r, slot_r = owner_u[rep], slot_u[rep]
-    starts = tok_start[use][rep] - gs[owner_r] + body_start[owner_r]
-    ends = run_end[use][rep] - gs[owner_r] + body_start[owner_r]
-    return bad, owner_r, slot_r, starts, ends
+    rep = changed[own_u, slot_u]
+    use = use[rep]
+    return bad, own_u[rep], slot_u[rep], tok_start[use], run_end[use]
 
 
 def apply_bulk(text: str, edits: list) -> bytes | None:
     """The ASCII text with ``Edit``s and ``BulkEdit``s applied, as bytes; None when the text or a
-    replacement is not ASCII (the caller uses the regular path). Raises ValueError on overlap."""
+    replacement is not ASCII (the caller uses the regular path). Raises ValueError on overlap.
+    Assembled in chunks of about ``OUTPUT_CHUNK`` source chars: the output is the only
+    full-size array."""
     from postproc.krl.emit import Edit
 
     if not text.isascii():
         return None
-    plain = [e for e in edits if isinstance(e, Edit)]
-    bulk = [e for e in edits if isinstance(e, BulkEdit)]
+    plain = sorted((e for e in edits if isinstance(e, Edit)), key=lambda e: (e.start, e.end))
+    bulks = [e for e in edits if isinstance(e, BulkEdit)]
     if any(not e.text.isascii() for e in plain):
         return None
-    src = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
-    plain_data = "".join(e.text for e in plain).encode("ascii")
-    starts = np.concatenate([np.array([e.start for e in plain], dtype=np.int64)] + [e.starts for e in bulk])
-    ends = np.concatenate([np.array([e.end for e in plain], dtype=np.int64)] + [e.ends for e in bulk])
-    lens = np.concatenate([np.array([len(e.text) for e in plain], dtype=np.int64)] + [np.diff(e.offsets) for e in bulk])
-    # every replacement's bytes after the source: one virtual source to gather from
-    base = src.size
-    rep_start = []
-    pos = base
-    rep_start.append(pos + np.r_[0, np.cumsum([len(e.text) for e in plain])[:-1]].astype(np.int64) if plain else np.zeros(0, np.int64))
-    pos += len(plain_data)
-    for e in bulk:
-        rep_start.append(pos + e.offsets[:-1])
-        pos += int(e.offsets[-1])
-    rep_start_all = np.concatenate(rep_start)
-    virtual = np.concatenate([src, np.frombuffer(plain_data, dtype=np.uint8)] + [e.data for e in bulk])
-    order = np.lexsort((ends, starts))
-    starts, ends, lens, rep_start_all = starts[order], ends[order], lens[order], rep_start_all[order]
-    if starts.size and ((starts[1:] < ends[:-1]).any() or (ends < starts).any()):
-        i = int(np.argmax(starts[1:] < ends[:-1])) + 1 if (starts[1:] < ends[:-1]).any() else 0
-        raise ValueError(f"overlapping edits at char {int(starts[i])}")
-    # pieces: gap before each edit, the edit's text, ..., the tail
-    gap_start = np.r_[0, ends]
-    gap_len = np.r_[starts, src.size] - gap_start
-    k = starts.size
-    piece_src = np.empty(2 * k + 1, dtype=np.int64)
-    piece_len = np.empty(2 * k + 1, dtype=np.int64)
-    piece_src[0::2], piece_len[0::2] = gap_start, gap_len
-    piece_src[1::2], piece_len[1::2] = rep_start_all, lens
-    out_off = np.r_[0, np.cumsum(piece_len)]
-    out = np.empty(int(out_off[-1]), dtype=np.uint8)
-    index_t = np.int32 if virtual.size + out.size < 2**31 - 1 else np.int64
-    # in chunks of output, so the gather index stays small
-    p = 0
-    n_pieces = piece_len.size
-    while p < n_pieces:
-        q = int(np.searchsorted(out_off, out_off[p] + OUTPUT_CHUNK, side="right"))
-        q = min(max(q, p + 1), n_pieces)
-        a, z = int(out_off[p]), int(out_off[q])
-        if z > a:
-            idx = np.repeat((piece_src[p:q] - out_off[p:q]).astype(index_t), piece_len[p:q])
-            idx += np.arange(a, z, dtype=index_t)
-            np.take(virtual, idx, out=out[a:z])
-        p = q
-    return out.tobytes()
+    bulk = _merged(bulks)
+    n = len(text)
+    p_start = np.array([e.start for e in plain], dtype=np.int64)
+    p_end = np.array([e.end for e in plain], dtype=np.int64)
+    p_len = np.array([len(e.text) for e in plain], dtype=np.int64)
+    p_src = np.cumsum(p_len) - p_len
+    p_data = np.frombuffer("".join(e.text for e in plain).encode("ascii"), dtype=np.uint8)
+    b_start = bulk.starts  # as stored (int32 mostly): no full-size int64 copy
+    _check_overlaps(n, p_start, p_end, bulk)
+
+    # chunk bounds every OUTPUT_CHUNK chars, moved to the end of an edit they would cut
+    cuts = np.arange(OUTPUT_CHUNK, n, OUTPUT_CHUNK, dtype=np.int64)
+    if b_start.size and cuts.size:
+        k = np.searchsorted(b_start, cuts.astype(b_start.dtype), side="left") - 1
+        kk = np.maximum(k, 0)
+        e = b_start[kk].astype(np.int64) + bulk.old_lengths[kk]
+        cuts = np.where((k >= 0) & (e > cuts), e, cuts)
+    if p_start.size and cuts.size:
+        k = np.searchsorted(p_start, cuts, side="left") - 1
+        kk = np.maximum(k, 0)
+        cuts = np.where((k >= 0) & (p_end[kk] > cuts), p_end[kk], cuts)
+    bounds = np.unique(np.r_[0, cuts[(cuts > 0) & (cuts < n)], n])
+    if bounds.size == 1:  # an empty text: one chunk for the insertions
+        bounds = np.zeros(2, dtype=np.int64)
+    bi = np.searchsorted(b_start, bounds.astype(b_start.dtype), side="left")
+    pi = np.searchsorted(p_start, bounds, side="left")
+    pi[-1] = p_start.size  # an insertion at the very end goes in the last chunk
+
+    total = n + int(p_len.sum() - (p_end - p_start).sum()) + int(bulk.new_lengths.sum(dtype=np.int64)) - int(bulk.old_lengths.sum(dtype=np.int64))
+    if total == 0:
+        return b""
+    # the output is written in place into a BytesIO's buffer, which getvalue() then hands over
+    # as the bytes object: no second full-size copy (as ndarray.tobytes() would make)
+    buf = io.BytesIO()
+    buf.seek(total - 1)
+    buf.write(b"\0")
+    view = buf.getbuffer()
+    out = np.frombuffer(view, dtype=np.uint8)
+    ramp = np.arange(2 * OUTPUT_CHUNK, dtype=np.int64)
+    o = 0
+    for c in range(bounds.size - 1):
+        a, z = int(bounds[c]), int(bounds[c + 1])
+        i0, i1, j0, j1 = int(bi[c]), int(bi[c + 1]), int(pi[c]), int(pi[c + 1])
+        if c == bounds.size - 2:
+            i1 = b_start.size
+        seg = np.frombuffer(text[a:z].encode("ascii"), dtype=np.uint8)
+        if i0 == i1 and j0 == j1:  # nothing changes here
+            out[o : o + seg.size] = seg
+            o += seg.size
+            continue
+        # the edits of the chunk, in order: start and end in seg, new length, where the new
+        # bytes are in the chunk's virtual source (seg, the bulk numbers, the plain texts)
+        e_s = b_start[i0:i1].astype(np.int64) - a
+        e_e = e_s + bulk.old_lengths[i0:i1]
+        if i1 > i0:
+            rec, width, lengths = _records(bulk.scaled[i0:i1], bulk.decimals)
+            e_len = lengths
+            e_src = seg.size + np.arange(i1 - i0, dtype=np.int64) * width + (width - lengths)
+        else:
+            rec = np.zeros(0, dtype=np.uint8)
+            e_len = e_src = np.zeros(0, dtype=np.int64)
+        parts = [seg, rec]
+        if j1 > j0:
+            at = np.searchsorted(e_s, p_start[j0:j1] - a, side="left")  # a plain insertion goes first
+            e_s = np.insert(e_s, at, p_start[j0:j1] - a)
+            e_e = np.insert(e_e, at, p_end[j0:j1] - a)
+            e_len = np.insert(e_len, at, p_len[j0:j1])
+            e_src = np.insert(e_src, at, seg.size + rec.size + p_src[j0:j1] - p_src[j0])
+            parts.append(p_data[p_src[j0] : p_src[j0] + int(p_len[j0:j1].sum())])
+        virtual = np.concatenate(parts)
+        m = e_s.size
+        piece_src = np.empty(2 * m + 1, dtype=np.int64)
+        piece_len = np.empty(2 * m + 1, dtype=np.int64)
+        piece_src[0] = 0
+        piece_src[2::2] = e_e
+        piece_src[1::2] = e_src
+        piece_len[0] = e_s[0]
+        piece_len[2:-1:2] = e_s[1:] - e_e[:-1]
+        piece_len[-1] = seg.size - e_e[-1]
+        piece_len[1::2] = e_len
+        size = int(piece_len.sum())
+        if size > ramp.size:
+            ramp = np.arange(size, dtype=np.int64)
+        _gather(virtual, piece_src, piece_len, out[o : o + size], ramp)
+        o += size
+    assert o == total, (o, total)
+    del out  # the array holds an export of the buffer: released before the view
+    view.release()
+    return buf.getvalue()
+
+
+def _merged(bulks: list[BulkEdit]) -> BulkEdit:
+    """One BulkEdit of several (sorted by start; an empty one for none)."""
+    if len(bulks) == 1:
+        return bulks[0]
+    if not bulks:
+        z = np.zeros(0, dtype=np.int64)
+        return BulkEdit(z, z.astype(np.uint8), z, z.astype(np.uint8))
+    if len({b.decimals for b in bulks}) > 1:
+        raise ValueError("BulkEdits with different decimals")
+    starts = np.concatenate([b.starts.astype(np.int64) for b in bulks])
+    order = np.argsort(starts, kind="stable")
+    return BulkEdit(
+        starts[order],
+        np.concatenate([b.old_lengths for b in bulks])[order],
+        np.concatenate([b.scaled.astype(np.int64) for b in bulks])[order],
+        np.concatenate([b.new_lengths for b in bulks])[order],
+        bulks[0].decimals,
+    )
+
+
+def _check_overlaps(n: int, p_start: np.ndarray, p_end: np.ndarray, bulk: BulkEdit) -> None:
+    """ValueError where edits overlap (an insertion strictly inside a replaced range counts) or
+    a range is reversed or outside the text (chars); ``apply_edits`` raises on the same edits.
+    ``p_start``/``p_end``: the plain edits, sorted."""
+
+    def check(s: np.ndarray, e: np.ndarray, prev_end: int) -> None:
+        wrong = (e < s) | (s < 0) | (e > n)
+        wrong[0] |= s[0] < prev_end
+        wrong[1:] |= s[1:] < e[:-1]
+        if wrong.any():
+            raise ValueError(f"overlapping edits at char {int(s[int(np.argmax(wrong))])}")
+
+    if p_start.size:
+        check(p_start, p_end, 0)
+    b_start = bulk.starts
+    prev_end = 0
+    for lo in range(0, b_start.size, CHECK_CHUNK):  # in blocks: no full-size int64 arrays
+        s = b_start[lo : lo + CHECK_CHUNK].astype(np.int64)
+        e = s + bulk.old_lengths[lo : lo + CHECK_CHUNK]
+        check(s, e, prev_end)
+        prev_end = int(e[-1])
+    if p_start.size and b_start.size:
+        # the last bulk range starting before a plain edit's end: it overlaps when it ends after the start
+        k = np.searchsorted(b_start, p_end.astype(b_start.dtype), side="left") - 1
+        kk = np.maximum(k, 0)
+        hit = (k >= 0) & (b_start[kk].astype(np.int64) + bulk.old_lengths[kk] > p_start)
+        if hit.any():
+            raise ValueError(f"overlapping edits at char {int(p_start[int(np.argmax(hit))])}")
+
+
+CHECK_CHUNK = 1 << 20  # bulk ranges checked at once

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from postproc.krl.ir import (
     Program,
 )
 from postproc.krl.source import encode
+
+if TYPE_CHECKING:
+    from postproc.krl.bulkedit import BulkEdit
 
 DECIMALS = 4
 BULK_MIN_ROWS = 1000  # rows with new numbers above which they are rewritten with numpy
@@ -99,7 +103,8 @@ def emit_bytes(program: Program, edits: list | None = None) -> bytes:
     return encode(emit_text(program, edits), program.encoding)
 
 
-ASCII_SUPERSETS = {"utf8", "cp1252", "latin1", "ascii", "iso88591", "utf8sig"}
+# encodings whose bytes of an ASCII text are the ASCII bytes (not utf-8-sig: it adds a BOM)
+ASCII_SUPERSETS = {"utf8", "cp1252", "latin1", "ascii", "iso88591"}
 
 
 _BODY_FIELD = re.compile(r"([A-Za-z][A-Za-z0-9]*)[ \t]+([+-]?[0-9.]+(?:[eE][+-]?\d+)?|'[Bb][01]+')")
@@ -111,43 +116,41 @@ def row_target_edits(
     values: np.ndarray,
     status: np.ndarray | None = None,
     turn: np.ndarray | None = None,
-) -> list[Edit]:
+) -> list[Edit | BulkEdit]:
     """Edits that write new target values into MotionTable rows.
 
-    ``values`` (len(rows), 12) in the table's slot order (mm, degrees); NaN keeps a
-    field as written, and so does a value equal to the parsed one. Only the numbers
-    change; names, blanks, commas stay. S/T are rewritten where given (>= 0) and the
-    row already had them.
+    ``values`` (len(rows), W), W <= 12: the first W slots in the table's slot order (mm,
+    degrees); NaN keeps a field as written, and so does a value equal to the parsed one. Only
+    the numbers change; names, blanks, commas stay. S/T are rewritten where given (>= 0) and
+    the row already had them. Many changed rows give one ``BulkEdit`` (written with numpy)
+    and ``Edit``s for the rows it leaves to the loop below.
     """
     table = program.motions
     text = program.text
     rows = np.asarray(rows, dtype=np.int64)
     width = values.shape[1]
-    old_values = table.values[rows]
-    changed = ~np.isnan(values) & (values != old_values)
+    changed = _changed(table, rows, values)
+    any_changed = changed.any(axis=1)
     st_changed = np.zeros(len(rows), dtype=bool)
     if status is not None:
         st_changed |= (status >= 0) & (status != table.status[rows]) & ((table.mask[rows] & MASK_S) != 0)
     if turn is not None:
         st_changed |= (turn >= 0) & (turn != table.turn[rows]) & ((table.mask[rows] & MASK_T) != 0)
     edits: list = []
-    if int(changed.any(axis=1).sum()) >= BULK_MIN_ROWS:
+    if int(np.count_nonzero(any_changed)) >= BULK_MIN_ROWS:
         # many rows whose numbers change (a calibrated program): numpy over all of them; the
         # rows it cannot take, and rows whose S/T change, go through the loop below
         from postproc.krl.bulkedit import row_number_edits
 
-        take = ~st_changed
-        bulk, left = row_number_edits(program, rows[take], values[take], changed[take])
+        bulk, left = row_number_edits(program, rows, values, changed, select=np.flatnonzero(any_changed & ~st_changed))
         if bulk is not None:
             edits.append(bulk)
-        loop = st_changed.copy()
-        loop[np.flatnonzero(take)[left]] = True
-        todo = np.flatnonzero(loop & (changed.any(axis=1) | st_changed))
+        todo = np.flatnonzero((st_changed | left) & (any_changed | st_changed))
     else:
-        todo = np.flatnonzero(changed.any(axis=1) | st_changed)
+        todo = np.flatnonzero(any_changed | st_changed)
     # only the numbers of the rows the loop writes are formatted here
     flat_changed = (todo[:, None] * width + np.arange(width)[None, :])[changed[todo]]
-    formatted = dict(zip(flat_changed.tolist(), format_numbers(values.ravel()[flat_changed])))
+    formatted = dict(zip(flat_changed.tolist(), format_numbers(values[todo][changed[todo]])))
     slot_of = SLOT_OF
     for k in todo.tolist():
         row = int(rows[k])
@@ -169,7 +172,7 @@ def row_target_edits(
                     new_text = format_status(int(new[k]), binary, max(len(m.group(2)) - 3, 1))
             else:
                 entry = slot_of.get(name)
-                if entry is not None and (entry[1] is None or entry[1] == axis) and changed[k, entry[0]]:
+                if entry is not None and entry[0] < width and (entry[1] is None or entry[1] == axis) and changed[k, entry[0]]:
                     new_text = formatted[k * width + entry[0]]
             if new_text is not None:
                 pieces.append(text[pos : m.start(2)])
@@ -179,6 +182,22 @@ def row_target_edits(
             pieces.append(text[pos:body_end])
             edits.append(Edit(body_start, body_end, "".join(pieces)))
     return edits
+
+
+CHANGED_CHUNK = 65536  # rows compared at once
+
+
+def _changed(table, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """(len(rows), W) bool: a value given (not NaN) that differs from the parsed one. In
+    chunks of rows: no temporary as large as the table's (N, 12) float values."""
+    width = values.shape[1]
+    out = np.empty((rows.size, width), dtype=bool)
+    for lo in range(0, rows.size, CHANGED_CHUNK):
+        v = values[lo : lo + CHANGED_CHUNK]
+        part = out[lo : lo + CHANGED_CHUNK]
+        np.not_equal(v, table.values[rows[lo : lo + CHANGED_CHUNK], :width], out=part)
+        part &= ~np.isnan(v)
+    return out
 
 
 def aggregate_edits(aggregate: Aggregate, new_values: dict[str, float | int]) -> list[Edit]:
