@@ -25,6 +25,9 @@ from typing import Any, Callable
 import numpy as np
 
 
+_running = 0  # children started by :func:`start` whose result is not in yet
+
+
 def can_fork() -> bool:
     """Whether a fork is safe here: POSIX, two cores or more, no other threads (a fork copies
     their locks) and not turned off with ``POSTPROC_WORKERS=1``."""
@@ -33,6 +36,13 @@ def can_fork() -> bool:
     except ValueError:
         workers = 2
     return hasattr(os, "fork") and workers >= 2 and (os.cpu_count() or 1) >= 2 and threading.active_count() == 1
+
+
+def core_free() -> bool:
+    """Whether a second core is free for work split in halves (:func:`split`, the scanner's
+    workers): a fork is possible and no stage started with :func:`start` is still running,
+    which has that core (on two cores a third process only slows both down)."""
+    return _running == 0 and can_fork()
 
 
 class Pending:
@@ -90,6 +100,9 @@ class Pending:
             return _call(self._fn, self._args)
 
     def _reap(self) -> None:
+        global _running
+        if self._forked and (self._fd is not None or self._pid is not None):
+            _running -= 1
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
@@ -112,6 +125,7 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
     """``fn(*args)`` started in a forked child when ``fork`` and :func:`can_fork` allow it,
     else deferred to :meth:`Pending.result`. ``fn`` must be pure: what it changes in the
     child's memory is not seen by the caller."""
+    global _running
     if not (fork and can_fork()):
         return Pending(fn, args, None, None)
     read_fd, write_fd = os.pipe()
@@ -136,6 +150,7 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
         finally:
             os._exit(code)
     os.close(write_fd)
+    _running += 1
     return Pending(fn, args, pid, read_fd)
 
 
@@ -158,7 +173,7 @@ def split(fn: Callable[[int, int], Any], n: int, *, fork: bool = True) -> list[A
     """``[fn(0, m), fn(m, n)]`` with m = n // 2, the second half in a forked child while the
     caller does the first (``[fn(0, n)]`` where no fork is made). ``fn`` writes its results
     for rows [lo, hi) into arrays from :func:`shared_empty` and returns something small."""
-    if n < 2 or not (fork and can_fork()):
+    if n < 2 or not (fork and core_free()):
         return [fn(0, n)]
     mid = n // 2
     pending = start(fn, mid, n)

@@ -77,13 +77,16 @@ _SHARED: dict = {}
 def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner):
     """The chunks scanned by WORKERS forked processes (the text is inherited, not copied), or
     None where that is not safe or not worth it: one core, a single chunk, other threads
-    running (a fork copies their locks), no fork on this platform, or ``POSTPROC_WORKERS=1``."""
+    running (a fork copies their locks), no fork on this platform, ``POSTPROC_WORKERS=1``, or
+    the second core taken by a stage running beside this one (``forked.core_free``)."""
     import multiprocessing as mp
     import os
     import threading
 
     workers = min(WORKERS, int(os.environ.get("POSTPROC_WORKERS", WORKERS)), os.cpu_count() or 1, len(bounds))
-    if workers < 2 or threading.active_count() > 1 or "fork" not in mp.get_all_start_methods():
+    from postproc import forked
+
+    if workers < 2 or threading.active_count() > 1 or "fork" not in mp.get_all_start_methods() or not forked.core_free():
         return None
     _SHARED["text"], _SHARED["scanner"] = text, line_scanner
     try:
