@@ -406,7 +406,14 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     joints = sol[np.arange(n), state_branch] + np.repeat(offset_c, lens, axis=0)
     joints[~finite[np.arange(n), state_branch]] = np.nan
     branch = branch_ids[used_column[np.arange(n), state_branch]]
-    S, T = _status_turn(robot, toolpath, joints, problems)
+    raw_st = forked.shared_empty((2, n), np.int64) if parallel else np.empty((2, n), np.int64)
+
+    def status_turn(lo: int, hi: int) -> None:
+        q = joints[lo:hi]
+        raw_st[0, lo:hi], raw_st[1, lo:hi] = robot.status_turn(np.where(np.isfinite(q), q, 0.0))
+
+    forked.split(status_turn, n, fork=parallel)
+    S, T = _status_turn(robot, toolpath, joints, problems, raw=(raw_st[0], raw_st[1]))
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
 
 

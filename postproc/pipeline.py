@@ -193,10 +193,15 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     # one (N, 4, 4) array, reused for the commands below; in memory shared with the child
     # process that corrects half of a large path
     nominal = forked.shared_empty(toolpath.flange2robot.shape)
-    nominal[...] = toolpath.flange2robot
-    for lo in range(0, idx.size, CHUNK_POINTS):
-        part = idx[lo : lo + CHUNK_POINTS]
-        nominal[part] = calib.world2robot @ nominal[part]
+
+    def place(first: int, stop: int) -> None:
+        """Rows first:stop of the nominal poses, the Cartesian ones in the identified robot's base."""
+        nominal[first:stop] = toolpath.flange2robot[first:stop]
+        for lo in range(first, stop, CHUNK_POINTS):
+            rows = lo + np.flatnonzero(cart[lo : min(lo + CHUNK_POINTS, stop)])
+            nominal[rows] = calib.world2robot @ nominal[rows]
+
+    forked.split(place, len(toolpath), fork=len(toolpath) >= CORRECT_IN_PARALLEL_POINTS)
     tp_nominal = toolpath.with_(flange2robot=nominal)
     first = configure(robot, tp_nominal, settings.configure_settings())
     problems: list[Problem] = [p for p in first.problems if p.error]
