@@ -3,8 +3,12 @@
     python bench/end_to_end.py [--points 10000 100000 1000000] [--calibration] [--timing]
 
 The program is a spiral and zig-zag on the cone-spiral cell of the KUKA KR 210-2 (steps
-<= 1 mm, fixed and varying orientation). Prints per-stage time against the budget of
-issue 10, the total, points/s and the peak RSS of each run (each size in its own process).
+<= 1 mm, fixed and varying orientation); ``--gcode`` the same path as a G-code program.
+Prints per-stage time against the budget of issue 10 (at 1M points), the total, points/s,
+the peak RSS of the converting process and the peak memory of it and its children together
+(PSS: pages they share counted once; sampled every 0.1 s from /proc), each size in its own
+process. With timing, the timing stage runs in a child process beside check, emit and verify:
+its own time is printed, and "time" is the wait for it.
 """
 
 from __future__ import annotations
@@ -18,8 +22,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-BUDGET_S = {"gcode": 2.5, "parse": 3.5, "extract": 0.5, "configure": 1.5, "configure+compensate": 4.5, "check": 1.5,
-            "time": 5.0, "emit": 2.0, "verify": 2.0, "write": 0.3}
+# Stage budgets (s) at 1M points, adding up to 20 s. Parse, extract and configure(+compensate)
+# run one after the other (using the second core where the work splits in halves); the timing
+# stage then runs in a second process beside check, emit and verify, so its own budget
+# ("timing stage") is their sum and "time" is only the wait for it after verify.
+BUDGET_S = {"gcode": 2.5, "parse": 3.5, "extract": 1.5, "configure": 2.5, "configure+compensate": 4.7, "check": 0.5,
+            "emit": 1.8, "verify": 7.5, "time": 0.3, "write": 0.2}
+TIMING_STAGE_BUDGET_S = BUDGET_S["check"] + BUDGET_S["emit"] + BUDGET_S["verify"] + BUDGET_S["time"]
 
 
 def _path(n: int):
@@ -188,7 +197,10 @@ def main() -> None:
         r = json.loads(stdout.strip().splitlines()[-1])
         results.append(r)
         stages = "  ".join(f"{k} {v:.2f}s" + (f"/{BUDGET_S[k]:g}" if n >= 1_000_000 and k in BUDGET_S else "") for k, v in r["times"].items())
-        parallel = f", timing stage {r['timing_stage_s']:.2f} s beside emit and verify" if r.get("timing_stage_s") and r["times"].get("time", 1e9) < r["timing_stage_s"] else ""
+        parallel = ""
+        if r.get("timing_stage_s") and r["times"].get("time", 1e9) < r["timing_stage_s"]:
+            parallel = (f", timing stage {r['timing_stage_s']:.2f} s"
+                        + (f"/{TIMING_STAGE_BUDGET_S:g}" if n >= 1_000_000 else "") + " beside check, emit and verify")
         print(f"{r['points']:>9} points: total {r['total']:.2f} s, {r['points'] / r['total']:,.0f} points/s, "
               f"peak RSS {r['peak_rss'] / 1e9:.2f} GB, peak memory of all its processes {peak_pss / 1e9:.2f} GB (PSS), "
               f"{r['status']} ({r['errors']} errors, {r['problems']} findings)"
