@@ -160,14 +160,78 @@ def _head(result) -> dict:
 
 
 
-
 def _number_texts(values: np.ndarray, decimals: bool = True) -> list[str]:
     """JSON text of each value as ``_r`` writes it (``null`` for NaN and infinities);
-    ``decimals=False`` for values already rounded."""
+    ``decimals=False`` for values already rounded to 6 decimals.
+
+    ``repr(round(v, 6))`` is the decimal ``k·1e-6`` (k the correctly rounded integer of
+    ``v·1e6``) with its trailing zeros dropped, wherever k has at most 15 digits (two such
+    decimals never round to the same double) and the value is at least 1e-4 (below, repr
+    writes an exponent). Those values are written with numpy; the few others (|k| < 100,
+    |k| ≥ 1e15, and products within a few ulp of a rounding tie, where ``v·1e6`` in floating
+    point may round the other way) with ``round`` and ``repr`` themselves."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    out = np.empty(v.size, dtype=object)
+    with np.errstate(invalid="ignore", over="ignore"):
+        p = v * 1e6
+        k = np.rint(p)
+        slow = ~(np.abs(k) >= 100) | ~(np.abs(k) < 1e15)  # NaN, small and huge values
+        if decimals:
+            slow |= np.abs(np.abs(p - np.floor(p)) - 0.5) <= 4.0 * np.spacing(np.abs(p))
+        else:
+            slow |= ~(k / 1e6 == v)  # not a 6-decimal value after all
+    fast = np.flatnonzero(~slow)
+    if fast.size:
+        out[fast] = _fixed_texts(k[fast].astype(np.int64))
     isfinite = math.isfinite
+    rest = np.flatnonzero(slow)
     if decimals:
-        return [repr(round(v, 6) + 0.0) if isfinite(v) else "null" for v in np.ravel(values).tolist()]
-    return [repr(v + 0.0) if isfinite(v) else "null" for v in np.ravel(values).tolist()]
+        out[rest] = [repr(round(x, 6) + 0.0) if isfinite(x) else "null" for x in v[rest].tolist()]
+    else:
+        out[rest] = [repr(x + 0.0) if isfinite(x) else "null" for x in v[rest].tolist()]
+    return out.tolist()
+
+
+def _fixed_texts(k: np.ndarray) -> list[str]:
+    """``k·1e-6`` as text (100 ≤ |k| < 1e15): sign, integer part, '.', the decimals without
+    trailing zeros (at least one digit), the way repr writes the nearest double. Digits go
+    three at a time through a table of '000'..'999'."""
+    neg = k < 0
+    ip, fp = np.divmod(np.abs(k), 10**6)
+    m = k.size
+    width = 1 + 9 + 1 + 6  # '-', up to 9 integer digits (|k| < 1e15), '.', 6 decimals
+    chars = np.zeros((m, width), dtype=np.uint8)
+    hi, lo = np.divmod(fp, 1000)
+    chars[:, 11:14] = _DIGITS3[hi]
+    chars[:, 14:17] = _DIGITS3[lo]
+    chars[:, 10] = 46  # '.'
+    g2, rest = np.divmod(ip, 10**6)
+    g1, g0 = np.divmod(rest, 1000)
+    chars[:, 1:4] = _DIGITS3[g2]
+    chars[:, 4:7] = _DIGITS3[g1]
+    chars[:, 7:10] = _DIGITS3[g0]
+    digits = np.ones(m, dtype=np.int64)
+    for bound in (10, 100, 10**3, 10**4, 10**5, 10**6, 10**7, 10**8):
+        digits += ip >= bound
+    first = 10 - digits - neg  # the row's first char: leading zeros are left out
+    chars[np.flatnonzero(neg), first[neg]] = 45  # '-'
+    # trailing zeros of the decimals, at most 5 ("3.0" keeps one)
+    zeros = np.where(lo == 0, 3 + _ZEROS3[hi], _ZEROS3[lo])
+    np.minimum(zeros, 5, out=zeros)
+    stop = width - zeros  # one past the row's last char
+    # rows joined by ',' in one buffer, decoded and split once
+    lengths = stop - first
+    cols = np.arange(width)[None, :]
+    body = chars[(cols >= first[:, None]) & (cols < stop[:, None])]
+    buf = np.full(int(lengths.sum() + m), 44, dtype=np.uint8)
+    mask = np.ones(buf.size, dtype=bool)
+    mask[np.cumsum(lengths + 1) - 1] = False
+    buf[mask] = body
+    return buf[:-1].tobytes().decode("ascii").split(",")
+
+
+_DIGITS3 = np.array([[48 + d // 100, 48 + d // 10 % 10, 48 + d % 10] for d in range(1000)], dtype=np.uint8)
+_ZEROS3 = np.array([3 if d == 0 else (2 if d % 100 == 0 else (1 if d % 10 == 0 else 0)) for d in range(1000)], dtype=np.int64)
 
 
 def _lists(texts: list[str], width: int) -> list[str]:

@@ -65,3 +65,27 @@ def test_number_texts_match_the_rounding_of_the_report() -> None:
                    1.0000005, 2.5e-7, np.nan, np.inf, -np.inf, 1e17]
     got = _number_texts(values)
     assert got == [json.dumps(_r(v)) for v in values.tolist()]
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+_FLOATS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.floats(min_value=-1e4, max_value=1e4),
+    st.floats(min_value=-1e-3, max_value=1e-3),
+    st.integers(-10**12, 10**12).map(lambda m: (m + 0.5) / 1e6),  # near rounding ties
+    st.integers(-10**9, 10**9).map(lambda m: m / 1e6),  # 6-decimal values
+    st.integers(-40, 40).map(lambda e: 2.0 ** e * 15625),  # exact binary ties (k + 0.5)·1e-6
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_FLOATS, min_size=0, max_size=60))
+def test_number_texts_are_round_and_repr(values: list[float]) -> None:
+    from postproc.report import _number_texts, _r
+
+    arr = np.asarray(values, dtype=np.float64)
+    assert _number_texts(arr) == [json.dumps(_r(v)) for v in values]
+    rounded = np.round(arr, 6)  # the joints' path: values rounded with numpy first
+    want = [json.dumps(None if not np.isfinite(v) else float(v) + 0.0) for v in rounded.tolist()]
+    assert _number_texts(rounded, decimals=False) == want
