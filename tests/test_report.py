@@ -86,6 +86,7 @@ def test_number_texts_are_round_and_repr(values: list[float]) -> None:
 
     arr = np.asarray(values, dtype=np.float64)
     assert _number_texts(arr) == [json.dumps(_r(v)) for v in values]
-    rounded = np.round(arr, 6)  # the joints' path: values rounded with numpy first
+    with np.errstate(over="ignore", invalid="ignore"):
+        rounded = np.round(arr, 6)  # the joints' path: values rounded with numpy first
     want = [json.dumps(None if not np.isfinite(v) else float(v) + 0.0) for v in rounded.tolist()]
     assert _number_texts(rounded, decimals=False) == want
