@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 
 
-_running = 0  # children started by :func:`start` whose result is not in yet
+_running: list["Pending"] = []  # children started by :func:`start` whose result is not in yet
 
 
 def can_fork() -> bool:
@@ -40,9 +40,18 @@ def can_fork() -> bool:
 
 def core_free() -> bool:
     """Whether a second core is free for work split in halves (:func:`split`, the scanner's
-    workers): a fork is possible and no stage started with :func:`start` is still running,
-    which has that core (on two cores a third process only slows both down)."""
-    return _running == 0 and can_fork()
+    workers): a fork is possible and no stage started with :func:`start` is still computing,
+    which has that core (on two cores a third process only slows both down). A child whose
+    answer is waiting in its pipe has finished."""
+    if not can_fork():
+        return False
+    if not _running:
+        return True
+    import select
+
+    fds = [p._fd for p in _running if p._fd is not None]
+    ready, _, _ = select.select(fds, [], [], 0.0)
+    return len(ready) == len(fds)
 
 
 class Pending:
@@ -100,9 +109,8 @@ class Pending:
             return _call(self._fn, self._args)
 
     def _reap(self) -> None:
-        global _running
-        if self._forked and (self._fd is not None or self._pid is not None):
-            _running -= 1
+        if self in _running:
+            _running.remove(self)
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
@@ -125,7 +133,6 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
     """``fn(*args)`` started in a forked child when ``fork`` and :func:`can_fork` allow it,
     else deferred to :meth:`Pending.result`. ``fn`` must be pure: what it changes in the
     child's memory is not seen by the caller."""
-    global _running
     if not (fork and can_fork()):
         return Pending(fn, args, None, None)
     read_fd, write_fd = os.pipe()
@@ -150,8 +157,9 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
         finally:
             os._exit(code)
     os.close(write_fd)
-    _running += 1
-    return Pending(fn, args, pid, read_fd)
+    pending = Pending(fn, args, pid, read_fd)
+    _running.append(pending)
+    return pending
 
 
 def shared_empty(shape: int | tuple[int, ...], dtype=np.float64) -> np.ndarray:

@@ -230,3 +230,27 @@ def test_verify_in_two_processes_catches_injected_faults(tmp_path: Path, monkeyp
     assert result.status == "refused"
     assert any("verification" in p.message for p in result.errors), result.problems
     assert not (tmp_path / "out").exists()
+
+
+def _sleep_then(value: int, seconds: float) -> int:
+    import time
+
+    time.sleep(seconds)
+    return value
+
+
+@needs_fork
+def test_the_second_core_is_taken_while_a_stage_computes() -> None:
+    import time
+
+    assert forked.core_free()
+    pending = forked.start(_sleep_then, 5, 0.5)
+    assert pending.forked and not forked.core_free()
+    parts = forked.split(lambda lo, hi: (lo, hi), 10)
+    assert parts == [(0, 10)]  # no split while the child has the core
+    deadline = time.monotonic() + 10
+    while not forked.core_free() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert forked.core_free()  # its answer waits in the pipe: the core is free again
+    assert pending.result() == 5
+    assert forked.core_free()
