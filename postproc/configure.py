@@ -35,7 +35,6 @@ from postproc.toolpath import (
 TWO_PI = 2.0 * math.pi
 PRUNE_BY_ARM_LIMITS = True  # drop branches whose arm axes no chain can hold (tests turn it off)
 CHUNK_POINTS = 32768  # points per chunk of the (points, branches, axes) work arrays
-SOLVE_IN_PARALLEL_POINTS = 100_000  # configure and reconfigure solve paths at least this long in two processes
 T_ZERO_DEG = 0.5  # |axis| below this counts as 0 when matching the program's T
 T_NEAR_DEG = 5.0  # ... and below this when the turn T asks for is outside the limits
 
@@ -138,9 +137,9 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
         return Configuration(np.zeros((0, nax)), empty, empty, empty, empty, empty)
     # pass 1: every IK solution, in chunks (bounded temporaries); the buffer is reused below
     k_all = robot.n_branches
-    parallel = n >= SOLVE_IN_PARALLEL_POINTS
+    parallel = forked.splits(n)
     # a large path is solved in two halves, one in a forked child, into shared memory
-    buf = forked.shared_empty((n, k_all, nax)) if parallel else np.empty((n, k_all, nax))
+    buf = forked.empty((n, k_all, nax), shared=parallel)
     is_joint = toolpath.is_joint
     # an arm axis that cannot turn a full turn (A2, A3 of most robots) outside its limits
     # at some point of a chain rules that branch out for the chain in every turn: a branch
@@ -172,7 +171,7 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
                 chain_fits[ch[seg], :4] &= np.logical_and.reduceat(fits, seg, axis=0)
         return usable, chain_fits
 
-    parts = forked.split(solve, n, fork=parallel)
+    parts = forked.split(solve, n)
     usable = np.logical_or.reduce([u for u, _ in parts])
     chain_fits = np.logical_and.reduce([f for _, f in parts])
     if k_all == 8:
@@ -406,13 +405,13 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     joints = sol[np.arange(n), state_branch] + np.repeat(offset_c, lens, axis=0)
     joints[~finite[np.arange(n), state_branch]] = np.nan
     branch = branch_ids[used_column[np.arange(n), state_branch]]
-    raw_st = forked.shared_empty((2, n), np.int64) if parallel else np.empty((2, n), np.int64)
+    raw_st = forked.empty((2, n), np.int64, shared=parallel)
 
     def status_turn(lo: int, hi: int) -> None:
         q = joints[lo:hi]
         raw_st[0, lo:hi], raw_st[1, lo:hi] = robot.status_turn(np.where(np.isfinite(q), q, 0.0))
 
-    forked.split(status_turn, n, fork=parallel)
+    forked.split(status_turn, n)
     S, T = _status_turn(robot, toolpath, joints, problems, raw=(raw_st[0], raw_st[1]))
     return Configuration(joints, branch, S, T, chain, flags, tuple(problems))
 
@@ -449,13 +448,14 @@ def reconfigure(robot, toolpath: Toolpath, previous: Configuration, settings: Co
     if n != previous.joints.shape[0] or n == 0 or not np.isfinite(previous.joints).all():
         return None
     # in memory shared with the child process that solves half of a large path
-    joints = forked.shared_empty((n, nax))
-    branch = forked.shared_empty(n, previous.branch.dtype)
-    branch[:] = previous.branch
-    raw_st = forked.shared_empty((2, n), np.int64)  # S and T of the joints, before _status_turn
     is_joint = toolpath.is_joint
-    joints[is_joint] = toolpath.joint_target[is_joint][:, :nax]
     cart = np.flatnonzero(~is_joint)
+    shared = forked.splits(cart.size)
+    joints = forked.empty((n, nax), shared=shared)
+    branch = forked.empty(n, previous.branch.dtype, shared=shared)
+    branch[:] = previous.branch
+    raw_st = forked.empty((2, n), np.int64, shared=shared)  # S and T of the joints, before _status_turn
+    joints[is_joint] = toolpath.joint_target[is_joint][:, :nax]
 
     def solve(lo: int, hi: int) -> bool:
         """Points cart[lo:hi] in their previous states; False where one has no solution there."""
@@ -477,7 +477,7 @@ def reconfigure(robot, toolpath: Toolpath, previous: Configuration, settings: Co
             raw_st[0, idx], raw_st[1, idx] = robot.status_turn(joints[idx])
         return True
 
-    if not all(forked.split(solve, cart.size, fork=cart.size >= SOLVE_IN_PARALLEL_POINTS)):
+    if not all(forked.split(solve, cart.size)):
         return None
     if is_joint.any():
         raw_st[0, is_joint], raw_st[1, is_joint] = robot.status_turn(np.where(np.isfinite(joints[is_joint]), joints[is_joint], 0.0))

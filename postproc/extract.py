@@ -189,9 +189,8 @@ def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[F
     n = len(cols["line"])
     if n == 0:
         return np.full((n, 4, 4), np.nan)
-    parallel = n >= POSES_IN_PARALLEL_POINTS
     # a long path in two halves, one in a forked child writing into shared memory
-    flange = forked.shared_empty((n, 4, 4)) if parallel else np.empty((n, 4, 4))
+    flange = forked.empty((n, 4, 4), shared=forked.splits(n))
     tool_inv = invert_transforms(np.stack([pose_from_xyzabc(f.as_array()) for f in tools])) if tools else np.zeros((0, 4, 4))
     base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
     joint = ~np.isnan(cols["joint_target"][:, 0])
@@ -206,11 +205,8 @@ def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[F
             if idx.size:
                 flange[idx] = robot.fk(cols["joint_target"][idx])
 
-    forked.split(poses, n, fork=parallel)
+    forked.split(poses, n)
     return flange
-
-
-POSES_IN_PARALLEL_POINTS = 100_000  # paths at least this long get their flange poses in two processes
 
 
 _COLUMNS = {

@@ -162,6 +162,23 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
     return pending
 
 
+SPLIT_MIN_ROWS = 100_000  # fewer rows are not worth a fork (it and the shared pages cost tens of ms)
+
+
+def splits(n: int) -> bool:
+    """Whether :func:`split` may cut ``n`` rows in two (then its outputs go in shared memory)."""
+    return n >= max(2, SPLIT_MIN_ROWS)
+
+
+def empty(shape: int | tuple[int, ...], dtype=np.float64, *, shared: bool) -> np.ndarray:
+    """An output array: in shared memory (:func:`shared_empty`) when a child may write it."""
+    return shared_empty(shape, dtype) if shared else np.empty(shape, dtype)
+
+
+def full(shape: int | tuple[int, ...], value, dtype=np.float64, *, shared: bool) -> np.ndarray:
+    return shared_full(shape, value, dtype) if shared else np.full(shape, value, dtype)
+
+
 def shared_empty(shape: int | tuple[int, ...], dtype=np.float64) -> np.ndarray:
     """An uninitialised array in memory shared with the children forked after it: what a child
     writes there the caller sees (the outputs of :func:`split`)."""
@@ -177,11 +194,12 @@ def shared_full(shape: int | tuple[int, ...], value, dtype=np.float64) -> np.nda
     return out
 
 
-def split(fn: Callable[[int, int], Any], n: int, *, fork: bool = True) -> list[Any]:
+def split(fn: Callable[[int, int], Any], n: int) -> list[Any]:
     """``[fn(0, m), fn(m, n)]`` with m = n // 2, the second half in a forked child while the
-    caller does the first (``[fn(0, n)]`` where no fork is made). ``fn`` writes its results
-    for rows [lo, hi) into arrays from :func:`shared_empty` and returns something small."""
-    if n < 2 or not (fork and core_free()):
+    caller does the first; ``[fn(0, n)]`` for fewer than SPLIT_MIN_ROWS rows or where no fork
+    is made. ``fn`` writes its results for rows [lo, hi) into arrays from :func:`empty` with
+    ``shared=splits(n)`` and returns something small."""
+    if not (splits(n) and core_free()):
         return [fn(0, n)]
     mid = n // 2
     pending = start(fn, mid, n)

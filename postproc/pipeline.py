@@ -192,7 +192,7 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     idx = np.flatnonzero(cart)
     # one (N, 4, 4) array, reused for the commands below; in memory shared with the child
     # process that corrects half of a large path
-    nominal = forked.shared_empty(toolpath.flange2robot.shape)
+    nominal = forked.empty(toolpath.flange2robot.shape, shared=forked.splits(len(toolpath)))
 
     def place(first: int, stop: int) -> None:
         """Rows first:stop of the nominal poses, the Cartesian ones in the identified robot's base."""
@@ -201,7 +201,7 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
             rows = lo + np.flatnonzero(cart[lo : min(lo + CHUNK_POINTS, stop)])
             nominal[rows] = calib.world2robot @ nominal[rows]
 
-    forked.split(place, len(toolpath), fork=len(toolpath) >= CORRECT_IN_PARALLEL_POINTS)
+    forked.split(place, len(toolpath))
     tp_nominal = toolpath.with_(flange2robot=nominal)
     first = configure(robot, tp_nominal, settings.configure_settings())
     problems: list[Problem] = [p for p in first.problems if p.error]
@@ -213,9 +213,10 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     bases = np.stack([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
     base_inv, tool_inv = invert_transforms(bases), invert_transforms(tools)
     # outputs in shared memory: a large path is corrected in two halves, one in a forked child
-    targets = forked.shared_full((n, 6), np.nan)
+    shared = forked.splits(idx.size)
+    targets = forked.full((n, 6), np.nan, shared=shared)
     written = nominal  # the nominal poses are read point by point before the commands replace them
-    correction = forked.shared_full(n, np.nan)
+    correction = forked.full(n, np.nan, shared=shared)
     del nominal, tp_nominal
 
     def correct(lo: int, hi: int):
@@ -247,7 +248,7 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
             written[part] = poses
         return refused, warned
 
-    halves = forked.split(correct, idx.size, fork=idx.size >= CORRECT_IN_PARALLEL_POINTS)
+    halves = forked.split(correct, idx.size)
     refused = [r for h in halves for r in h[0]][:200]
     warned = [w for h in halves for w in h[1]][:50]
     for i, reason in refused:
@@ -272,7 +273,6 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
 
 
 CHUNK_POINTS = 65536  # poses transformed at once
-CORRECT_IN_PARALLEL_POINTS = 100_000  # paths at least this long are compensated in two processes
 
 
 def _header(robot: Robot, toolpath: Toolpath, settings: Settings, calib=None) -> list[str]:

@@ -32,7 +32,6 @@ from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNR
 TWO_PI = 2.0 * math.pi
 FLAG_VERIFY = 1 << 8
 CHUNK_POINTS = 65536  # targets solved at once
-SOLVE_IN_PARALLEL_POINTS = 100_000  # programs at least this long are solved in two processes
 
 
 @dataclass(frozen=True)
@@ -93,10 +92,10 @@ def verify(
 
     # the nominal IK of the written targets gives the chosen joints
     # the written targets solved in two halves on a long program, one in a forked child
-    q = forked.shared_full((n, robot.n_axes), np.nan) if n >= SOLVE_IN_PARALLEL_POINTS else np.full((n, robot.n_axes), np.nan)
     joint = tp.is_joint
-    q[joint] = tp.joint_target[joint][:, : robot.n_axes]
     cart = np.flatnonzero(~joint)
+    q = forked.full((n, robot.n_axes), np.nan, shared=forked.splits(cart.size))
+    q[joint] = tp.joint_target[joint][:, : robot.n_axes]
     ptp_all = ~tp.continuous
     ptp_all[0] = True
 
@@ -125,7 +124,7 @@ def verify(
             if cont_idx.size:
                 q[cont_idx] = _nearest(sol[~ptp_sel], expected_joints[cont_idx - 1])
 
-    forked.split(solve, cart.size, fork=n >= SOLVE_IN_PARALLEL_POINTS)
+    forked.split(solve, cart.size)
     # continuous motions longer than one sample step: the controller passes the samples in
     # between; follow them, each time the solution nearest to the previous sample, to the end
     seg_of, T_base, frac = interior_samples(tp, settings.sample_mm, settings.sample_deg)

@@ -130,8 +130,9 @@ def _fill(out: np.ndarray, lo: int, hi: int) -> tuple[int, int]:
 
 
 @pytest.mark.parametrize("n", [0, 1, 2, 7, 1000])
-def test_split_writes_both_halves_into_shared_memory(n: int) -> None:
-    out = forked.shared_full(n, -1, dtype=np.int64)
+def test_split_writes_both_halves_into_shared_memory(monkeypatch, n: int) -> None:
+    monkeypatch.setattr(forked, "SPLIT_MIN_ROWS", 2)
+    out = forked.full(n, -1, dtype=np.int64, shared=forked.splits(n))
     parts = forked.split(lambda lo, hi: _fill(out, lo, hi), n)
     assert [lo for lo, _ in parts] == ([0, n // 2] if n >= 2 and forked.can_fork() else [0])
     assert parts[-1][1] == n
@@ -139,16 +140,10 @@ def test_split_writes_both_halves_into_shared_memory(n: int) -> None:
 
 
 def _modes(monkeypatch, parallel: bool) -> None:
-    import postproc.configure as cf
-    import postproc.extract as ex
     import postproc.pipeline as pl
-    import postproc.verify as vf
 
     threshold = 2 if parallel else 10**12
-    monkeypatch.setattr(ex, "POSES_IN_PARALLEL_POINTS", threshold)
-    monkeypatch.setattr(vf, "SOLVE_IN_PARALLEL_POINTS", threshold)
-    monkeypatch.setattr(cf, "SOLVE_IN_PARALLEL_POINTS", threshold)
-    monkeypatch.setattr(pl, "CORRECT_IN_PARALLEL_POINTS", threshold)
+    monkeypatch.setattr(forked, "SPLIT_MIN_ROWS", threshold)
     monkeypatch.setattr(pl, "TIME_IN_PARALLEL_POINTS", threshold)
 
 
@@ -240,8 +235,10 @@ def _sleep_then(value: int, seconds: float) -> int:
 
 
 @needs_fork
-def test_the_second_core_is_taken_while_a_stage_computes() -> None:
+def test_the_second_core_is_taken_while_a_stage_computes(monkeypatch) -> None:
     import time
+
+    monkeypatch.setattr(forked, "SPLIT_MIN_ROWS", 2)
 
     assert forked.core_free()
     pending = forked.start(_sleep_then, 5, 0.5)
