@@ -55,61 +55,10 @@ def build_report(result) -> dict:
 
 
 def _motions(result) -> list[dict]:
-    """One dict per motion (the report's ``motions``)."""
-    tp = result.toolpath
-    cfg = result.configuration
-    chk = result.check
-    robot = result.robot
-    joints_deg = np.round(np.degrees(cfg.joints), 6)
-    flags = chk.flags
-    timing = result.timing
-    # columns as Python lists once (no numpy scalar, no whole-array property, per motion)
-    n = len(tp)
-    is_joint = tp.is_joint.tolist()
-    line, kind, approx = tp.line.tolist(), tp.kind.tolist(), tp.approx.tolist()
-    target, joints = tp.target.tolist(), joints_deg.tolist()
-    status, turn, branch = cfg.status.tolist(), cfg.turn.tolist(), cfg.branch.tolist()
-    vel_cp, flag_bits = tp.vel_cp.tolist(), flags.tolist()
-    wrist, shoulder, elbow, limit = (chk.wrist_deg.tolist(), chk.shoulder_mm.tolist(), chk.elbow_deg.tolist(),
-                                     chk.limit_margin_deg.tolist())
-    tool_id, base_id = tp.tool_id.tolist(), tp.base_id.tolist()
-    correction = result.correction_mm.tolist() if result.correction_mm is not None else None
-    clearance = result.clearance_mm.tolist() if result.clearance_mm is not None else None
-    if timing is not None:
-        time_s, achievable, limited = (np.asarray(timing.time_s).tolist(), np.asarray(timing.achievable_vel_cp).tolist(),
-                                       np.asarray(timing.limited, dtype=bool).tolist())
-    motions = []
-    for i in range(n):
-        m = {
-            "line": line[i],
-            "kind": MOTION_KINDS[kind[i]],
-            "approx": APPROX_KINDS[approx[i]] or None,
-            "target": None if is_joint[i] else [_r(v) for v in target[i]],
-            "joints_deg": [None if not math.isfinite(v) else v + 0.0 for v in joints[i]],
-            "status": status[i],
-            "turn": turn[i],
-            "branch": branch[i],
-            "vel_cp": _r(vel_cp[i]),
-            "flags": flag_names(flag_bits[i]),
-            "margins": {
-                "wrist_deg": _r(wrist[i]),
-                "shoulder_mm": _r(shoulder[i]),
-                "elbow_deg": _r(elbow[i]),
-                "limit_deg": _r(limit[i]),
-            },
-            "tool": tool_id[i],
-            "base": base_id[i],
-        }
-        if correction is not None:
-            m["correction_mm"] = _r(correction[i])
-        if clearance is not None:
-            m["min_clearance_mm"] = _r(clearance[i])
-        if timing is not None:
-            m["time_s"] = _r(time_s[i])
-            m["achievable_vel_cp"] = _r(achievable[i])
-            m["limited"] = limited[i]
-        motions.append(m)
-    return motions
+    """One dict per motion (the report's ``motions``): the rows of :func:`_motion_rows` read back,
+    so the dict and the text are the same by construction."""
+    rows = _motion_rows(result)
+    return json.loads("[" + ",".join(rows) + "]") if rows else []
 
 
 def _head(result) -> dict:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -10,7 +11,9 @@ import numpy as np
 import pytest
 
 import postproc
-from postproc.report import build_report, report_json
+from postproc.krl.ir import APPROX_KINDS, MOTION_KINDS
+from postproc.report import _r, build_report, report_json
+from postproc.toolpath import flag_names
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "samples"
@@ -18,12 +21,71 @@ ROBOT = "kuka_kr210_2"
 
 
 def _encoder_text(result) -> str:
-    """The report as the json encoder writes build_report's dict (one line per motion)."""
+    """The report as the json encoder writes the reference dicts (one line per motion)."""
     doc = build_report(result)
-    motions = doc.pop("motions")
+    doc.pop("motions")
+    motions = _reference_motions(result)
     head = json.dumps(doc, indent=1)
     rows = ("  " + json.dumps(motions, separators=(",", ":"))[1:-1].replace("},{", "},\n  {")) if motions else ""
     return head[:-2] + ',\n "motions": [\n' + rows + ("\n" if rows else "") + " ]\n}\n"
+
+
+def _reference_motions(result) -> list[dict]:
+    """The motions as dicts, value by value with ``_r`` (the report's rules written out plainly)."""
+    tp = result.toolpath
+    cfg = result.configuration
+    chk = result.check
+    robot = result.robot
+    joints_deg = np.round(np.degrees(cfg.joints), 6)
+    flags = chk.flags
+    timing = result.timing
+    # columns as Python lists once (no numpy scalar, no whole-array property, per motion)
+    n = len(tp)
+    is_joint = tp.is_joint.tolist()
+    line, kind, approx = tp.line.tolist(), tp.kind.tolist(), tp.approx.tolist()
+    target, joints = tp.target.tolist(), joints_deg.tolist()
+    status, turn, branch = cfg.status.tolist(), cfg.turn.tolist(), cfg.branch.tolist()
+    vel_cp, flag_bits = tp.vel_cp.tolist(), flags.tolist()
+    wrist, shoulder, elbow, limit = (chk.wrist_deg.tolist(), chk.shoulder_mm.tolist(), chk.elbow_deg.tolist(),
+                                     chk.limit_margin_deg.tolist())
+    tool_id, base_id = tp.tool_id.tolist(), tp.base_id.tolist()
+    correction = result.correction_mm.tolist() if result.correction_mm is not None else None
+    clearance = result.clearance_mm.tolist() if result.clearance_mm is not None else None
+    if timing is not None:
+        time_s, achievable, limited = (np.asarray(timing.time_s).tolist(), np.asarray(timing.achievable_vel_cp).tolist(),
+                                       np.asarray(timing.limited, dtype=bool).tolist())
+    motions = []
+    for i in range(n):
+        m = {
+            "line": line[i],
+            "kind": MOTION_KINDS[kind[i]],
+            "approx": APPROX_KINDS[approx[i]] or None,
+            "target": None if is_joint[i] else [_r(v) for v in target[i]],
+            "joints_deg": [None if not math.isfinite(v) else v + 0.0 for v in joints[i]],
+            "status": status[i],
+            "turn": turn[i],
+            "branch": branch[i],
+            "vel_cp": _r(vel_cp[i]),
+            "flags": flag_names(flag_bits[i]),
+            "margins": {
+                "wrist_deg": _r(wrist[i]),
+                "shoulder_mm": _r(shoulder[i]),
+                "elbow_deg": _r(elbow[i]),
+                "limit_deg": _r(limit[i]),
+            },
+            "tool": tool_id[i],
+            "base": base_id[i],
+        }
+        if correction is not None:
+            m["correction_mm"] = _r(correction[i])
+        if clearance is not None:
+            m["min_clearance_mm"] = _r(clearance[i])
+        if timing is not None:
+            m["time_s"] = _r(time_s[i])
+            m["achievable_vel_cp"] = _r(achievable[i])
+            m["limited"] = limited[i]
+        motions.append(m)
+    return motions
 
 
 CASES = {
@@ -44,6 +106,7 @@ def test_report_rows_equal_the_encoders(tmp_path: Path, case: str) -> None:
     text = report_json(result)
     assert text == _encoder_text(result)
     doc = json.loads(text)
+    assert build_report(result)["motions"] == _reference_motions(result)
     assert len(doc["motions"]) == len(result.toolpath)
     if result.correction_mm is not None:
         assert any(m["correction_mm"] is not None for m in doc["motions"])
