@@ -20,11 +20,12 @@ fix for a failure seen here. The profile is then read as ParametrizeConstAccel d
 (constant s̈ on every interval), but evaluated by :mod:`postproc.timing.trajectory`.
 
 ``import toppra`` loads matplotlib (``toppra.algorithm`` imports pyplot): it happens only
-inside :func:`solve`.
+in :func:`_toppra`, on the first call of :func:`solve` or :func:`solve_many`.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 
@@ -378,20 +379,56 @@ def duration_estimate(s: np.ndarray, x_max: np.ndarray) -> float:
     return float(np.sum(np.diff(s) / sd))
 
 
+@functools.lru_cache(maxsize=1)
+def _toppra():
+    """toppra's solver and path base, and this module's two constraints, made once.
+    ``import toppra`` loads matplotlib (``toppra.algorithm`` imports pyplot): only here."""
+    import toppra  # noqa: F401
+    from toppra.algorithm import TOPPRA
+    from toppra.constraint import DiscretizationType
+    from toppra.constraint.linear_constraint import LinearConstraint, canlinear_colloc_to_interpolate
+    from toppra.interpolator import AbstractGeometricPath
+
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+
+    class XBound(LinearConstraint):
+        """First-order bound on x (joint velocity and TCP speed), precomputed at the gridpoints: xb (G, 2)."""
+
+        def __init__(self, dof: int, xb: np.ndarray):
+            super().__init__()
+            self.dof = dof
+            self._xb = xb
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            return None, None, None, None, None, None, self._xb
+
+    class JointAcc(LinearConstraint):
+        """Joint acceleration |q′ s̈ + q″ ṡ²| ≤ a, q′ and q″ (G, n) given at the gridpoints,
+        interpolation discretization: toppra's JointAccelerationConstraint without its
+        per-instance string formatting."""
+
+        def __init__(self, dof: int, amax: np.ndarray, ps: np.ndarray, pss: np.ndarray):
+            super().__init__()
+            self.dof = dof
+            self.identical = True
+            self.set_discretization_type(DiscretizationType.Interpolation)
+            self._amax, self._ps, self._pss = amax, ps, pss
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            F = np.r_[np.eye(self.dof), -np.eye(self.dof)]
+            g = np.r_[self._amax, self._amax]
+            return canlinear_colloc_to_interpolate(self._ps, self._pss, np.zeros_like(self._ps), F, g, None, None,
+                                                   gridpoints, identical=True)
+
+    return TOPPRA, AbstractGeometricPath, XBound, JointAcc
+
+
 def solve(spline: JointSpline, bnd: Bounds, amax: np.ndarray, scale: float | None = None) -> Profile:
     """Time-optimal rest-to-rest profile on gridpoints ``bnd.s`` by TOPPRA (seidel solver)."""
     try:
-        import toppra  # noqa: F401  (loads matplotlib through toppra.algorithm: only here)
-        from toppra.algorithm import TOPPRA
-        from toppra.constraint import DiscretizationType
-        from toppra.constraint.linear_constraint import (
-            LinearConstraint,
-            canlinear_colloc_to_interpolate,
-        )
-        from toppra.interpolator import AbstractGeometricPath
+        TOPPRA, AbstractGeometricPath, XBound, JointAcc = _toppra()
     except Exception as exc:  # noqa: BLE001  # pragma: no cover - toppra is a dependency
         return _failed(f"toppra cannot be imported: {type(exc).__name__}: {exc}")
-    logging.getLogger("toppra").setLevel(logging.ERROR)
 
     s = bnd.s
     x_first = bnd.x_first
@@ -414,40 +451,10 @@ def solve(spline: JointSpline, bnd: Bounds, amax: np.ndarray, scale: float | Non
         def path_interval(self):
             return self._iv
 
-    class _XBound(LinearConstraint):
-        """First-order bound on x (joint velocity and TCP speed), precomputed at the gridpoints."""
-
-        def __init__(self, xb):
-            super().__init__()
-            self.dof = n
-            self._xb = xb
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            return None, None, None, None, None, None, self._xb
-
     xb = np.zeros((s.size, 2))
     xb[:, 1] = np.minimum(x_first * T * T, 1e8)
-
-    class _Acc(LinearConstraint):
-        """Joint acceleration |q′ s̈ + q″ ṡ²| ≤ a, interpolation discretization: toppra's
-        JointAccelerationConstraint without its per-instance string formatting."""
-
-        def __init__(self):
-            super().__init__()
-            self.dof = n
-            self.identical = True
-            self.set_discretization_type(DiscretizationType.Interpolation)
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            ps = bnd.q1 / T
-            pss = bnd.q2 / (T * T)
-            F = np.r_[np.eye(n), -np.eye(n)]
-            g = np.r_[amax, amax]
-            return canlinear_colloc_to_interpolate(ps, pss, np.zeros_like(ps), F, g, None, None, gridpoints, identical=True)
-
-    acc = _Acc()
     try:
-        inst = TOPPRA([_XBound(xb), acc], _Path(), gridpoints=s * T, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+        inst = TOPPRA([XBound(n, xb), JointAcc(n, amax, bnd.q1 / T, bnd.q2 / (T * T))], _Path(), gridpoints=s * T, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
         out = inst.compute_parameterization(0.0, 0.0)
     except Exception as exc:  # noqa: BLE001 - toppra raises assorted errors on bad input: a status, not a crash
         return _failed(f"toppra failed: {type(exc).__name__}: {exc}")
@@ -474,17 +481,9 @@ def solve_many(bnds: list[Bounds], amax: np.ndarray) -> list[Profile]:
     if R == 1:
         return [solve(None, bnds[0], amax)]
     try:
-        import toppra  # noqa: F401
-        from toppra.algorithm import TOPPRA
-        from toppra.constraint import DiscretizationType
-        from toppra.constraint.linear_constraint import (
-            LinearConstraint,
-            canlinear_colloc_to_interpolate,
-        )
-        from toppra.interpolator import AbstractGeometricPath
+        TOPPRA, AbstractGeometricPath, XBound, JointAcc = _toppra()
     except Exception as exc:  # noqa: BLE001  # pragma: no cover
         return [_failed(f"toppra cannot be imported: {type(exc).__name__}: {exc}")] * R
-    logging.getLogger("toppra").setLevel(logging.ERROR)
     n = bnds[0].q1.shape[1]
     Ts = np.array([float(min(max(duration_estimate(b.s, np.minimum(b.x_first, b.x_acc)), 1e-3), 1e7)) for b in bnds])
     sizes = np.array([b.s.size for b in bnds])
@@ -513,29 +512,9 @@ def solve_many(bnds: list[Bounds], amax: np.ndarray) -> list[Profile]:
         def path_interval(self):
             return np.array([0.0, end])
 
-    class _XBound(LinearConstraint):
-        def __init__(self):
-            super().__init__()
-            self.dof = n
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            return None, None, None, None, None, None, xb
-
-    class _Acc(LinearConstraint):
-        def __init__(self):
-            super().__init__()
-            self.dof = n
-            self.identical = True
-            self.set_discretization_type(DiscretizationType.Interpolation)
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            F = np.r_[np.eye(n), -np.eye(n)]
-            g = np.r_[amax, amax]
-            return canlinear_colloc_to_interpolate(ps, pss, np.zeros_like(ps), F, g, None, None, gridpoints, identical=True)
-
     sd = None
     try:
-        inst = TOPPRA([_XBound(), _Acc()], _Path(), gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+        inst = TOPPRA([XBound(n, xb), JointAcc(n, amax, ps, pss)], _Path(), gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
         sd = inst.compute_parameterization(0.0, 0.0)[1]
     except Exception:  # noqa: BLE001 - fall back to one call per run below
         sd = None
