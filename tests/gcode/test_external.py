@@ -178,14 +178,19 @@ def test_track_limits_are_checked_at_the_gcode_line(tmp_path: Path, capsys) -> N
 FOUR_AXIS = "G21 G90 G17 G94\nG0 X0 Y0 Z80 A0\nG1 Z50 F2000\nG1 X40 A20\nG1 X80 A40\nG1 A60\nG0 Z80\nM2\n"
 
 
-def test_a_drives_a_turntable_that_moves_the_targets(tmp_path: Path) -> None:
-    """tcp = true: X Y Z are on the workpiece; the KRL targets are X Y Z, the table turns them."""
+def _convert_four_axis(tmp_path: Path, machine_toml: str):
+    """FOUR_AXIS on the turntable cell with this machine definition: (result, written targets)."""
     axes = parse_external_axes(TABLE, "cell")
-    m = write_machine(tmp_path, 'tcp = true\n[[external]]\nword = "A"\ne = 1\n')
+    m = write_machine(tmp_path, machine_toml)
     p = program(tmp_path, FOUR_AXIS, "four.ngc")
     result = convert_gcode(p, ROBOT, tool=TOOL, base=TABLE_BASE, outdir=tmp_path / "o", machine=m, external_axes=axes)
     assert result.status == "written", result.problems
-    pts = targets((tmp_path / "o" / "four.src").read_text())
+    return result, targets((tmp_path / "o" / "four.src").read_text())
+
+
+def test_a_drives_a_turntable_that_moves_the_targets(tmp_path: Path) -> None:
+    """tcp = true: X Y Z are on the workpiece; the KRL targets are X Y Z, the table turns them."""
+    result, pts = _convert_four_axis(tmp_path, 'tcp = true\n[[external]]\nword = "A"\ne = 1\n')
     assert [(t["X"], t["Z"], t["B"], t["E1"]) for t in pts] == [
         (0, 80, 90, 0), (0, 50, 90, 0), (40, 50, 90, 20), (80, 50, 90, 40), (80, 50, 90, 60), (80, 80, 90, 60)]
     tip = check_fk(result, TABLE_BASE)
@@ -197,12 +202,7 @@ def test_a_drives_a_turntable_that_moves_the_targets(tmp_path: Path) -> None:
 
 def test_a_turntable_with_machine_coordinates_keeps_the_tool_in_place(tmp_path: Path) -> None:
     """tcp = false: X Y Z are machine coordinates; the targets are turned back by the table."""
-    axes = parse_external_axes(TABLE, "cell")
-    m = write_machine(tmp_path, '[[external]]\nword = "A"\ne = 1\n')
-    p = program(tmp_path, FOUR_AXIS, "four.ngc")
-    result = convert_gcode(p, ROBOT, tool=TOOL, base=TABLE_BASE, outdir=tmp_path / "o", machine=m, external_axes=axes)
-    assert result.status == "written", result.problems
-    pts = targets((tmp_path / "o" / "four.src").read_text())
+    result, pts = _convert_four_axis(tmp_path, '[[external]]\nword = "A"\ne = 1\n')
     c, s = math.cos(math.radians(60)), math.sin(math.radians(60))
     assert pts[4]["E1"] == 60 and pts[4]["Y"] == pytest.approx(50 * s, abs=1e-3) and pts[4]["Z"] == pytest.approx(50 * c, abs=1e-3)
     tip = check_fk(result, TABLE_BASE)
