@@ -76,18 +76,16 @@ _SHARED: dict = {}
 
 def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner):
     """The chunks scanned by WORKERS forked processes (the text is inherited, not copied), or
-    None where that is not safe or not worth it: one core, a single chunk, other threads
-    running (a fork copies their locks), no fork on this platform, ``POSTPROC_WORKERS=1``, or
-    the second core taken by a stage running beside this one (``forked.core_free``)."""
+    None where that is not safe or not worth it: a single chunk, or no free second core
+    (``forked.core_free``: one core, other threads running, no fork on this platform,
+    ``POSTPROC_WORKERS=1``, or a stage running beside this one)."""
     import multiprocessing as mp
-    import os
-    import threading
 
-    workers = min(WORKERS, int(os.environ.get("POSTPROC_WORKERS", WORKERS)), os.cpu_count() or 1, len(bounds))
     from postproc import forked
 
-    if workers < 2 or threading.active_count() > 1 or "fork" not in mp.get_all_start_methods() or not forked.core_free():
+    if len(bounds) < 2 or not forked.core_free():
         return None
+    workers = min(WORKERS, len(bounds))
     _SHARED["text"], _SHARED["scanner"] = text, line_scanner
     try:
         with mp.get_context("fork").Pool(workers) as pool:
