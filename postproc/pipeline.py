@@ -194,14 +194,14 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
     # process that corrects half of a large path
     nominal = forked.empty(toolpath.flange2robot.shape, shared=forked.splits(len(toolpath)))
 
-    def place(first: int, stop: int) -> None:
+    def in_robot_base(first: int, stop: int) -> None:
         """Rows first:stop of the nominal poses, the Cartesian ones in the identified robot's base."""
         nominal[first:stop] = toolpath.flange2robot[first:stop]
         for lo in range(first, stop, CHUNK_POINTS):
             rows = lo + np.flatnonzero(cart[lo : min(lo + CHUNK_POINTS, stop)])
             nominal[rows] = calib.world2robot @ nominal[rows]
 
-    forked.split(place, len(toolpath))
+    forked.split(in_robot_base, len(toolpath))
     tp_nominal = toolpath.with_(flange2robot=nominal)
     first = configure(robot, tp_nominal, settings.configure_settings())
     problems: list[Problem] = [p for p in first.problems if p.error]
