@@ -77,7 +77,8 @@ class BulkEdit:
 def _scale(values: np.ndarray, decimals: int) -> np.ndarray:
     """``values`` times 10**decimals rounded half to even, as float64: ``np.round``'s
     intermediate, so the digits are the ones ``format_numbers`` writes."""
-    return np.rint(np.asarray(values, dtype=np.float64) * (10.0**decimals))
+    with np.errstate(over="ignore", invalid="ignore"):  # huge values and NaN are left to Python's formatting
+        return np.rint(np.asarray(values, dtype=np.float64) * (10.0**decimals))
 
 
 def _records(k: np.ndarray, decimals: int) -> tuple[np.ndarray, int, np.ndarray]:

@@ -51,7 +51,8 @@ def format_number(value: float, decimals: int = DECIMALS) -> str:
 
 def format_numbers(values: np.ndarray, decimals: int = DECIMALS) -> list[str]:
     """Vectorised ``format_number`` over an array (any shape, flattened in C order)."""
-    flat = np.round(np.asarray(values, dtype=np.float64).ravel(), decimals)
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond 1e300 (never a coordinate): np.round's inf
+        flat = np.round(np.asarray(values, dtype=np.float64).ravel(), decimals)
     flat = np.where(flat == 0.0, 0.0, flat)  # -0.0 -> 0.0
     fmt = f"{{:.{decimals}f}}"
     return [fmt.format(v) for v in flat.tolist()]
