@@ -137,7 +137,7 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
         cols = {}
         for k in _COLUMNS:
             parts = [c.pop(k) for c in chunks]
-            cols[k] = parts[0] if len(parts) == 1 else np.concatenate(parts)
+            cols[k] = _join(parts)
             del parts
         n = len(cols["line"])
     del chunks
@@ -181,6 +181,33 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
 
 
 CHUNK_POINTS = 65536  # poses computed at once (bounded temporaries)
+
+
+def _join(parts: list[np.ndarray]) -> np.ndarray:
+    """The chunks' column end to end. A column whose rows are all the same bits is that one
+    row broadcast to the length: read-only and without memory, because a long CAM path leaves
+    most columns constant (no CIRC, no external axes, one TOOL, BASE and $VEL.CP), and those
+    columns were the larger part of a toolpath's memory."""
+    first = parts[0][0].tobytes() if len(parts[0]) else None
+    if first is not None and all(_rows_equal(p, first) for p in parts):
+        return np.broadcast_to(parts[0][0], (sum(len(p) for p in parts),) + parts[0].shape[1:])
+    return np.ascontiguousarray(parts[0]) if len(parts) == 1 else np.concatenate(parts)
+
+
+def _rows_equal(column: np.ndarray, row: bytes) -> bool:
+    """Whether every row of ``column`` has the bytes ``row`` (NaN equal to NaN, -0.0 not 0.0)."""
+    if len(column) == 0:
+        return True
+    if column.strides[0] == 0:  # one row broadcast
+        return column[0].tobytes() == row
+    width = len(row)
+    rows = np.ascontiguousarray(column).view(np.uint8).reshape(len(column), width)
+    return bool((rows == np.frombuffer(row, dtype=np.uint8)).all())
+
+
+def _constant(value, n: int, dtype=np.float64, width: int | None = None) -> np.ndarray:
+    """``n`` equal rows (of ``width`` equal values) as one broadcast, read-only row."""
+    return np.broadcast_to(np.asarray(value, dtype=dtype), (n,) if width is None else (n, width))
 
 
 def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[Frame], robot) -> np.ndarray:
@@ -370,8 +397,9 @@ def _bas_call(src: Program, st: Verbatim, state: _State, cell: Cell, symbols: _S
 
 
 def _check_finite(src: Program, span, values: np.ndarray, lines: np.ndarray | None = None) -> None:
-    """Target values must be finite and below MAX_COORD; ``values`` (M, 6) without NaN, ``lines`` (M,)."""
-    bad = ~np.isfinite(values) | (np.abs(values) >= MAX_COORD)
+    """Target values must be finite and below MAX_COORD; ``values`` (M, 6), where NaN is a
+    field the target does not give; ``lines`` (M,)."""
+    bad = np.abs(values) >= MAX_COORD  # inf too; NaN compares False
     if not bad.any():
         return
     if lines is None:
@@ -390,15 +418,15 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
     sl = slice(st.first, st.stop)
     n = st.stop - st.first
     mask = t.mask[sl].astype(np.int64)
-    values = t.values[sl, :6].copy()
+    values = t.values[sl, :6]  # a view: read, never written
     lines = t.line[sl].astype(np.int64)
     first_span = _row_span(src, st.first)
     tool_id, base_id = need_frames(first_span, MOTION_KINDS[int(t.kind[st.first])])
-    _check_finite(src, first_span, np.where(np.isnan(values), 0.0, values), lines)
+    _check_finite(src, first_span, values, lines)
     axis = (mask & MASK_AXIS) != 0
     kinds = t.kind[sl]
     rel = np.isin(kinds, [MOTION_KINDS.index(k) for k in ("PTP_REL", "LIN_REL", "SPTP_REL", "SLIN_REL")])
-    target = np.full((n, 6), np.nan)
+    target = None
     joint = np.full((n, 6), np.nan)
     if axis.any():
         if rel[axis].any():
@@ -430,7 +458,10 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
         if missing.any():
             r = int(np.flatnonzero(missing)[0])
             raise _err(src, _row_span(src, st.first + r), "the first Cartesian target must give X, Y, Z, A, B and C")
-        target[cart] = filled[cart]
+        filled[axis] = np.nan  # the forward fill reached the axis rows too
+        target = filled
+    else:
+        target = np.full((n, 6), np.nan)
     # the state after this chunk
     last = n - 1
     if axis[last]:
@@ -449,18 +480,18 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
         "continuous": continuous,
         "target": target,
         "joint_target": joint,
-        "aux": np.full((n, 6), np.nan),
-        "tool_id": np.full(n, tool_id),
-        "base_id": np.full(n, base_id),
-        "vel_cp": np.full(n, state.vel_cp),
+        "aux": _constant(np.nan, n, width=6),
+        "tool_id": _constant(tool_id, n, np.int64),
+        "base_id": _constant(base_id, n, np.int64),
+        "vel_cp": _constant(state.vel_cp, n),
         "approx": t.approx[sl].astype(np.int8),
-        "ori_type": np.full(n, state.ori_type, dtype=np.int8),
+        "ori_type": _constant(state.ori_type, n, np.int8),
         "status": status,
         "turn": turn,
-        "ref_kind": np.full(n, REF_ROW, dtype=np.int8),
+        "ref_kind": _constant(REF_ROW, n, np.int8),
         "ref": np.arange(st.first, st.stop, dtype=np.int64),
-        "external": t.values[sl, 6:12].copy(),
-        "arc": np.full((n, 7), np.nan),
+        "external": t.values[sl, 6:12],  # a view: _join copies it unless all rows are equal
+        "arc": _constant(np.nan, n, width=7),
     }
 
 

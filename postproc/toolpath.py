@@ -70,6 +70,9 @@ class Toolpath:
     - ``symbols``: names of declared points referenced by REF_DECL.
     - ``external`` (N, 6): E1..E6 of each target as written (mm for a track, deg for a turntable),
       NaN where the target gives none.
+
+    The arrays are not to be written: copy one to change it. A column whose rows are all equal
+    may be a read-only broadcast of one row (``strides[0] == 0``), as ``extract`` makes them.
     """
 
     line: np.ndarray
