@@ -123,14 +123,15 @@ def _parse_st(text: str) -> tuple[int, int]:
 class FastLines:
     """What the fast path took, in source order.
 
-    ``line_starts``/``line_ends``: char offsets of each taken line (end before its newline);
-    ``items``: per taken line, the MotionTable row index (int) or the finished statement;
-    ``columns``: the MotionTable columns of the motion rows.
+    ``line_starts``/``line_ends``: char offsets of each taken line (end before its newline),
+    lists or int64 arrays; ``items``: per taken line, the MotionTable row index (int) or the
+    finished statement (a ``range`` when every line is a table row; None at a row's place
+    when ``rows`` is given); ``columns``: the MotionTable columns of the motion rows.
     """
 
-    line_starts: list[int]
-    line_ends: list[int]
-    items: list
+    line_starts: list[int] | np.ndarray
+    line_ends: list[int] | np.ndarray
+    items: list | range | np.ndarray
     columns: dict[str, np.ndarray]
     rows: np.ndarray | None = None  # per taken line: its table row, -1 for a statement
 
@@ -150,13 +151,18 @@ def scan(text: str) -> FastLines:
         assigned += _scan_circ(text)
     if not assigned:
         return motions
-    # the scans take disjoint lines: merge them in source order
+    # the scans take disjoint lines: merge them in source order; a long program's lines stay
+    # arrays (no Python int per line), its statements an object array, None at each row's place
     starts = np.concatenate((np.asarray(motions.line_starts, dtype=np.int64), np.asarray([a[0] for a in assigned], dtype=np.int64)))
     ends = np.concatenate((np.asarray(motions.line_ends, dtype=np.int64), np.asarray([a[1] for a in assigned], dtype=np.int64)))
-    items = motions.items + [a[2] for a in assigned]
-    rows = np.concatenate((np.arange(len(motions.items), dtype=np.int64), np.full(len(assigned), -1, dtype=np.int64)))
+    n_rows = len(motions.items)
+    rows = np.concatenate((np.arange(n_rows, dtype=np.int64), np.full(len(assigned), -1, dtype=np.int64)))
     order = np.argsort(starts, kind="stable")
-    return FastLines(starts[order].tolist(), ends[order].tolist(), [items[k] for k in order.tolist()], motions.columns, rows[order])
+    rows = rows[order]
+    items = np.empty(rows.size, dtype=object)
+    statement_at = np.flatnonzero(rows < 0)
+    items[statement_at] = [assigned[k][2] for k in (order[statement_at] - n_rows).tolist()]
+    return FastLines(starts[order], ends[order], items, motions.columns, rows)
 
 
 def _body_layout(body: str, cache: dict[tuple[str, ...], _Layout | None]) -> _Layout | None:

@@ -59,15 +59,17 @@ def scan(text: str, line_scanner):
     if any(chunk is None for chunk in scanned):  # pragma: no cover - an ASCII chunk of an ASCII text
         return None
     parts = [(a, chunk) for (a, _), chunk in zip(bounds, scanned)]
-    # offsets shifted with numpy, one list made at the end (no loop per line here)
-    starts = np.concatenate([np.asarray(c.line_starts, dtype=np.int64) + off for off, c in parts]).tolist()
-    ends = np.concatenate([np.asarray(c.line_ends, dtype=np.int64) + off for off, c in parts]).tolist()
-    cols: dict[str, list] = {}
-    for offset, chunk in parts:
-        for k, v in chunk.columns.items():
-            cols.setdefault(k, []).append(v + offset if k in ("start", "end") else v)
-    columns = {k: np.concatenate(v) for k, v in cols.items()}
-    return FastLines(starts, ends, list(range(len(starts))), columns)
+    # offsets shifted with numpy; arrays, not lists (a Python int per line was most of the peak)
+    starts = np.concatenate([np.asarray(c.line_starts, dtype=np.int64) + off for off, c in parts])
+    ends = np.concatenate([np.asarray(c.line_ends, dtype=np.int64) + off for off, c in parts])
+    columns = {}
+    for k in list(parts[0][1].columns):  # column by column, the chunks' copies dropped at once
+        pieces = [c.columns.pop(k) for _, c in parts]
+        if k in ("start", "end"):
+            pieces = [v + off for (off, _), v in zip(parts, pieces)]
+        columns[k] = np.concatenate(pieces)
+        del pieces
+    return FastLines(starts, ends, range(starts.size), columns)
 
 
 WORKERS = 2  # processes that scan the chunks of a large text (this project's machines have 2 cores)
@@ -104,7 +106,7 @@ def _scan_bounds(bound: tuple[int, int]):
     got = _scan_chunk(_SHARED["text"][a:b], _SHARED["scanner"])
     if got is None:
         return None
-    return FastLines(np.asarray(got.line_starts, dtype=np.int64), np.asarray(got.line_ends, dtype=np.int64), [], got.columns)
+    return FastLines(np.asarray(got.line_starts, dtype=np.int64), np.asarray(got.line_ends, dtype=np.int64), range(0), got.columns)
 
 
 def _scan_chunk(text: str, line_scanner):
@@ -303,10 +305,7 @@ def _scan_chunk(text: str, line_scanner):
             pos = np.searchsorted(lines_sorted, members)
             for k, v in cols.items():
                 columns[k][pos] = v
-    starts_out = line_start[lines_sorted]
-    ends_out = line_end[lines_sorted]
-    count = lines_sorted.size
-    return FastLines(starts_out.tolist(), ends_out.tolist(), list(range(count)), columns)
+    return FastLines(line_start[lines_sorted], line_end[lines_sorted], range(lines_sorted.size), columns)
 
 
 def _token_values(b: np.ndarray, tok_start: np.ndarray, ends: np.ndarray, in_tok: np.ndarray, odd: np.ndarray) -> np.ndarray:

@@ -66,7 +66,11 @@ def parse_file(path: str | Path, *, use_fast_path: bool = True) -> Program:
 
 
 def parse_bytes(data: bytes, path: str = "<input>", *, use_fast_path: bool = True) -> Program:
+    from postproc.krl.textindex import remember
+
     text, encoding = decode(data)
+    if use_fast_path and len(data) > 400_000:  # a long program: its bytes serve as the text's index
+        remember(text, data)
     return parse_text(text, path, encoding=encoding, use_fast_path=use_fast_path)
 
 
@@ -119,29 +123,28 @@ class _OffsetMap:
 def _reduce(text: str, fast: fastpath.FastLines | None) -> tuple[str, _OffsetMap]:
     """Replace each run of consecutive fast lines by one placeholder line."""
     omap = _OffsetMap()
-    if fast is None or not fast.line_starts:
+    if fast is None or len(fast.line_starts) == 0:
         return text, omap
     starts = np.asarray(fast.line_starts, dtype=np.int64)
     ends = np.asarray(fast.line_ends, dtype=np.int64)
     # runs: the next taken line starts right after this one's newline
     brk = np.flatnonzero(starts[1:] != ends[:-1] + 1)
-    firsts = np.concatenate(([0], brk + 1)).tolist()
-    lasts = np.concatenate((brk, [starts.size - 1])).tolist()
-    starts_l = starts.tolist()
-    ends_l = ends.tolist()
+    # the first line's start and the last line's end of each run (lists of runs, not of lines)
+    run_starts = starts[np.concatenate(([0], brk + 1))].tolist()
+    run_ends = ends[np.concatenate((brk, [starts.size - 1]))].tolist()
     pieces: list[str] = []
     src = 0  # source offset copied up to
     red = 0  # length of the reduced text so far
-    for i, j in zip(firsts, lasts):
-        chunk = text[src : starts_l[i]]
+    for run_start, run_end in zip(run_starts, run_ends):
+        chunk = text[src:run_start]
         pieces.append(chunk)
         red += len(chunk)
         pieces.append(PLACEHOLDER)
-        # placeholder at reduced offset `red` stands for source [starts[i], ends[j])
-        omap.add(red, starts_l[i] - red)
-        omap.add(red + 1, ends_l[j] - (red + 1))
+        # placeholder at reduced offset `red` stands for source [run_start, run_end)
+        omap.add(red, run_start - red)
+        omap.add(red + 1, run_end - (red + 1))
         red += 1
-        src = ends_l[j]
+        src = run_end
     pieces.append(text[src:])
     return "".join(pieces), omap
 
@@ -451,6 +454,8 @@ class _Builder:
             items = self.fast.items
             if self.fast.rows is not None:
                 self._rows_cache = self.fast.rows
+            elif isinstance(items, range):  # motion rows only: line k is row k
+                self._rows_cache = np.arange(items.start, items.stop, dtype=np.int64)
             else:
                 self._rows_cache = np.fromiter((x if isinstance(x, int) else -1 for x in items), dtype=np.int64, count=len(items))
             s = np.asarray(self.fast.line_starts, dtype=np.int64)

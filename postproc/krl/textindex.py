@@ -25,6 +25,15 @@ def ascii_index(text: str) -> tuple[np.ndarray, np.ndarray] | None:
     return b, nl
 
 
+def remember(text: str, data: bytes) -> None:
+    """Cache ``data`` as the bytes of ``text`` (an ASCII file's bytes decode to their own text):
+    the index then reads the file's bytes instead of encoding a copy."""
+    global _last
+    if data.isascii() and len(data) == len(text):
+        b = np.frombuffer(data, dtype=np.uint8)
+        _last = (text, b, np.flatnonzero(b == 10))
+
+
 def forget() -> None:
     """Drop the cached text (its bytes can be large)."""
     global _last

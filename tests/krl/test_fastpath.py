@@ -127,8 +127,8 @@ def test_bulk_scanner_equals_line_scanner(text: str) -> None:
     bulk = fastscan.scan(text, fastpath._scan_motions)
     if bulk is None:  # not ASCII
         return
-    assert bulk.line_starts == line.line_starts
-    assert bulk.line_ends == line.line_ends
+    assert list(bulk.line_starts) == list(line.line_starts)
+    assert list(bulk.line_ends) == list(line.line_ends)
     for key, a in line.columns.items():
         b = bulk.columns[key]
         assert a.dtype == b.dtype, key
@@ -153,7 +153,7 @@ def test_bulk_scanner_on_the_corpus_and_the_benchmark_program() -> None:
         bulk = fastscan.scan(text, fastpath._scan_motions)
         if bulk is None:
             continue
-        assert bulk.line_starts == line.line_starts
+        assert list(bulk.line_starts) == list(line.line_starts)
         for key, a in line.columns.items():
             assert np.array_equal(a, bulk.columns[key], equal_nan=a.dtype.kind == "f"), key
 
@@ -183,6 +183,6 @@ def test_bulk_scanner_in_chunks_equals_one_pass(monkeypatch) -> None:
         monkeypatch.setenv("POSTPROC_WORKERS", workers)
         chunked = fastscan.scan(text, fastpath._scan_motions)
         assert used[-1] == (workers == "2")
-        assert chunked.line_starts == whole.line_starts and chunked.line_ends == whole.line_ends
+        assert list(chunked.line_starts) == list(whole.line_starts) and list(chunked.line_ends) == list(whole.line_ends)
         for key, a in whole.columns.items():
             assert np.array_equal(a, chunked.columns[key], equal_nan=a.dtype.kind == "f"), key
