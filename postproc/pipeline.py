@@ -260,7 +260,8 @@ def _compensate(robot: Robot, toolpath: Toolpath, calib, settings: Settings, max
             problems.append(Problem(0, FLAG_COMPENSATION, f"the BASE comes from {f.source} with a calibration given: a base taught on "
                                     "the uncompensated robot already holds part of its error; measure it in the calibration's "
                                     "world frame or re-teach it on the compensated robot (docs/convert.md)", False))
-    corrected = toolpath.with_(flange2robot=written, target=np.where(cart[:, None], targets, toolpath.target))
+    # every Cartesian row has its written target; joint rows are NaN in both (one array, not two)
+    corrected = toolpath.with_(flange2robot=written, target=targets)
     # the corrected path in the states the nominal one chose (a fresh configuration where that fails)
     configuration = reconfigure(robot, corrected, first, settings.configure_settings())
     if configuration is None:

@@ -145,15 +145,8 @@ def verify(
         along_step = np.fmax(along_step, np.abs(q_end - current).max(axis=1))
         along_step[np.isnan(current).any(axis=1)] = np.inf
         q[long_motion] = q_end
-    # turns: compare modulo nothing for PTP with T (T fixes the sign), continuous ones follow
-    diff = np.abs(q - expected_joints)
     cont = tp.continuous & ~joint
-    # continuous points: unwrap each to the expected value's turn (the controller moves continuously)
-    delta = q - expected_joints
-    wrapped = np.abs(delta - TWO_PI * np.rint(delta / TWO_PI))
-    diff = np.where(cont[:, None], wrapped, diff)
-    bad = ~(np.nanmax(np.where(np.isnan(q), np.inf, diff), axis=1) <= settings.joint_tol_rad)
-    unreachable = np.isnan(q).any(axis=1)
+    bad, unreachable = _joint_mismatch(q, expected_joints, cont, settings.joint_tol_rad)
     report(unreachable & ~np.isnan(expected_joints).any(axis=1), FLAG_UNREACHABLE, "a written target has no nominal IK solution in the chosen configuration")
     report(bad & ~unreachable & ~cont, FLAG_STATUS, "the S/T written for a PTP motion select another configuration than the chosen one")
     report(bad & ~unreachable & cont, FLAG_FLIP, "a continuous motion would move the robot to another configuration")
@@ -165,11 +158,34 @@ def verify(
     outside = ((expected_joints < lo) | (expected_joints > hi)).any(axis=1)
     report(outside, FLAG_JOINT_LIMIT, f"a chosen joint is outside the limits with the {settings.margin_deg:g}° margin")
     step = np.zeros(n)
-    step[1:] = np.abs(np.diff(expected_joints, axis=0)).max(axis=1)
+    for a in range(1, n, CHUNK_POINTS):  # bounded temporaries on a long program
+        b = min(a + CHUNK_POINTS, n)
+        step[a:b] = np.abs(expected_joints[a:b] - expected_joints[a - 1 : b - 1]).max(axis=1)
     step[long_motion] = along_step  # between neighbouring samples
     report(cont & (step > math.radians(settings.flip_deg)), FLAG_FLIP, f"a joint jumps by more than {settings.flip_deg:g}° along a continuous motion")
     report(~(tp.vel_cp <= settings.max_vel_cp), FLAG_VERIFY, f"$VEL.CP above {settings.max_vel_cp} m/s")
     return problems
+
+
+def _joint_mismatch(q: np.ndarray, expected: np.ndarray, cont: np.ndarray, tol_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """(bad, unreachable) (N,): whether the re-solved joints ``q`` (N, n) rad differ from the
+    chosen ones by more than ``tol_rad``, and whether ``q`` has no solution, in bounded chunks.
+
+    PTP points compare modulo nothing (T fixes the turn); continuous ones (``cont``) are
+    unwrapped to the expected value's turn, since the controller moves continuously."""
+    n = len(q)
+    bad = np.empty(n, dtype=bool)
+    unreachable = np.empty(n, dtype=bool)
+    for a in range(0, n, CHUNK_POINTS):
+        b = min(a + CHUNK_POINTS, n)
+        qa = q[a:b]
+        delta = qa - expected[a:b]
+        wrapped = np.abs(delta - TWO_PI * np.rint(delta / TWO_PI))
+        diff = np.where(cont[a:b, None], wrapped, np.abs(delta))
+        missing = np.isnan(qa)
+        bad[a:b] = ~(np.nanmax(np.where(missing, np.inf, diff), axis=1) <= tol_rad)
+        unreachable[a:b] = missing.any(axis=1)
+    return bad, unreachable
 
 
 def _nearest(sol: np.ndarray, ref: np.ndarray) -> np.ndarray:
