@@ -499,9 +499,7 @@ def decimate_many(
     keep[last] = True
     fl = np.floor(u / initial_mm)
     keep[1:] |= (np.diff(fl) > 0) & (rid[1:] == rid[:-1])
-    L = tol_mm / tol_rad
     jtol = joint_tol_rad if joint_tol_rad is not None else 10.0 * tol_rad
-    w2 = np.r_[1.0, 1.0, 1.0, L * L, L * L, L * L]
     ratio_r = np.zeros(R)
     dev_r = np.zeros(R)
     rounds_r = np.zeros(R, np.int64)
@@ -540,20 +538,7 @@ def decimate_many(
         vals[idx] = qk
         uk = us[idx]
         c = fit_many(uk, qk, kst)
-        e, d = _value_and_slope(uk, c, k, us)
-        e -= qs
-        xi = np.einsum("mij,mj->mi", Js, e[:, :n], optimize=True)
-        eta = np.einsum("mij,mj->mi", Js, d[:, :n], optimize=True)
-        den = np.einsum("mi,mi,i->m", eta, eta, w2)
-        alpha = np.einsum("mi,mi,i->m", xi, eta, w2) / np.where(den > 0, den, 1.0)
-        xi -= alpha[:, None] * eta  # r: the error normal to the path
-        e -= alpha[:, None] * d  # ej
-        ratio = np.sqrt(np.einsum("mi,mi->m", xi[:, :3], xi[:, :3])) * (1.0 / tol_mm)
-        np.maximum(ratio, np.sqrt(np.einsum("mi,mi->m", xi[:, 3:], xi[:, 3:])) * (1.0 / tol_rad), out=ratio)
-        for j in range(n):
-            np.maximum(ratio, np.abs(e[:, j]) * (1.0 / jtol), out=ratio)
-        for j in range(etol.size):
-            np.maximum(ratio, np.abs(e[:, n + j]) * (1.0 / etol[j]), out=ratio)
+        ratio, speed = _errors(us, qs, Js, uk, c, k, n, tol_mm, tol_rad, jtol, etol, ew)
         free_ratio = np.where(ks, 0.0, ratio)
         mx = np.maximum.reduceat(ratio, idx)
         mx_free = np.maximum.reduceat(free_ratio, idx)
@@ -568,11 +553,6 @@ def decimate_many(
             ks[cand[firstc]] = True
             bad_run[np.unique(np.searchsorted(st, cand[firstc], side="right") - 1)] = True
         # runs within tolerance: is the parameter the spline's arc length?
-        sq = np.einsum("mi,mi->m", eta[:, :3], eta[:, :3]) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", d[:, :n], d[:, :n])
-        if etol.size:
-            de = d[:, n:] * ew
-            sq = sq + np.einsum("mi,mi->m", de, de)
-        speed = np.sqrt(sq)
         dev = np.maximum.reduceat(np.abs(speed - 1.0), st[:-1])
         ok = ~bad_run
         dev_r[runs[ok]] = dev[ok]
@@ -600,6 +580,52 @@ def decimate_many(
         u[sel] = us
         active[runs[done]] = False
     return keep, values, u, ratio_r, dev_r, rounds_r
+
+
+#: points whose errors are evaluated together (:func:`_errors`): (B, 6) work arrays of a few
+#: hundred kB instead of (M, 6) ones of tens of MB on a long run
+ERROR_BLOCK = 8192
+
+
+def _errors(us, qs, Js, uk, c, k, n, tol_mm, tol_rad, jtol, etol, ew):
+    """Per point of a decimation round: the largest error ratio (the twist error J·e less its
+    component along the path tangent J·q′, least squares in the metric mm, rad·tol_mm/tol_rad;
+    each joint within ``jtol``, each further column within ``etol``) and the spline's speed
+    ‖d(p, L·q[, w·e])/du‖ (mm/mm). ``us`` (m,) parameters, ``qs`` (m, n[+e]) the points, ``Js``
+    (m, 6, n) their Jacobians, the spline ``uk``, ``c`` with intervals ``k`` (m,).
+
+    Computed in blocks of ERROR_BLOCK points: every operation is elementwise or per point (the
+    Jacobian products per point), so the values are those of the whole-array form, bit for bit."""
+    m = us.size
+    block = ERROR_BLOCK
+    L = tol_mm / tol_rad
+    w2 = np.r_[1.0, 1.0, 1.0, L * L, L * L, L * L]
+    ratio = np.empty(m)
+    speed = np.empty(m)
+    for a in range(0, m, block):
+        b = min(m, a + block)
+        e, d = _value_and_slope(uk, c, k[a:b], us[a:b])
+        e -= qs[a:b]
+        Jb = Js[a:b]
+        xi = np.einsum("mij,mj->mi", Jb, e[:, :n], optimize=True)
+        eta = np.einsum("mij,mj->mi", Jb, d[:, :n], optimize=True)
+        den = np.einsum("mi,mi,i->m", eta, eta, w2)
+        alpha = np.einsum("mi,mi,i->m", xi, eta, w2) / np.where(den > 0, den, 1.0)
+        xi -= alpha[:, None] * eta  # r: the error normal to the path
+        e -= alpha[:, None] * d  # ej
+        r = ratio[a:b]
+        np.multiply(np.sqrt(np.einsum("mi,mi->m", xi[:, :3], xi[:, :3])), 1.0 / tol_mm, out=r)
+        np.maximum(r, np.sqrt(np.einsum("mi,mi->m", xi[:, 3:], xi[:, 3:])) * (1.0 / tol_rad), out=r)
+        for j in range(n):
+            np.maximum(r, np.abs(e[:, j]) * (1.0 / jtol), out=r)
+        for j in range(etol.size):
+            np.maximum(r, np.abs(e[:, n + j]) * (1.0 / etol[j]), out=r)
+        sq = np.einsum("mi,mi->m", eta[:, :3], eta[:, :3]) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", d[:, :n], d[:, :n])
+        if etol.size:
+            de = d[:, n:] * ew
+            sq = sq + np.einsum("mi,mi->m", de, de)
+        np.sqrt(sq, out=speed[a:b])
+    return ratio, speed
 
 
 # ---------------------------------------------------------------------------

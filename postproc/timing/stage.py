@@ -22,9 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from postproc.errors import InputError
-from postproc.timing import kernels
+from postproc.timing import flat, kernels, toppra_adapter
 from postproc.timing import path as pathmod
-from postproc.timing import toppra_adapter
 from postproc.timing import verify as verifymod
 from postproc.timing.result import (
     TimingResult,
@@ -235,7 +234,7 @@ def time_parameterize(
         toolv = pathmod.tool_offsets(robot, Q, P)
     else:
         toolv = np.broadcast_to(np.asarray(tool_offsets, dtype=np.float64), (N, 3)).copy()
-    change = np.r_[True, np.linalg.norm(np.diff(toolv, axis=0), axis=1) > TOOL_CHANGE_MM]
+    change = _tool_changes(toolv)
     tool_group = np.cumsum(change) - 1
     tools = toolv[change]
 
@@ -356,32 +355,16 @@ def time_parameterize(
         found = verifymod.verify(traj, vall, aall, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
         clock["verify"] += _time.perf_counter() - t1
     ver = found.verification
-    for run in runs.values():  # on the final grids
-        ach, lim = _achievable(run, V, tcp_margin)
-        achievable[run.first + 1 : run.last + 1] = ach
-        limited[run.first + 1 : run.last + 1] = lim
-
+    cp = list(runs.items())  # (segment index, run), in segment order
+    flat_pts = _FlatPoints(cp, traj) if cp else None
+    if flat_pts is not None:  # on the final grids
+        _achievable_all(cp, flat_pts, V, tcp_margin, achievable, limited)
     # per-point times and profile speeds
-    times = np.zeros(N)
-    prof_v = np.full(N, np.nan)
-    for seg in traj.segments:
-        if isinstance(seg, CPSegment):
-            idx = seg.point_index
-            times[idx] = seg.t0 + seg.time_at(seg.point_s)
-        else:
-            times[seg.point] = seg.t0 + seg.duration
+    times = _point_times(traj, flat_pts, N)
     times = np.maximum.accumulate(times)  # points of a run that does not move: the time of the one before
-    by_tool: dict[int, list] = {}
-    for k, run in runs.items():
-        by_tool.setdefault(run.tool_id, []).append((run, run.spline(run.point_s, 1)[:, :n], traj.segments[k].speed_at(run.point_s)))
-    for items in by_tool.values():  # ‖J_v q′‖ at the points' joints, one call per tool (elementwise: the same values)
-        p1 = kernels.tcp_speed(robot, np.concatenate([r.q_points for r, _, _ in items]).T, np.concatenate([q1 for _, q1, _ in items]).T,
-                               items[0][0].tool_t)
-        off = 0
-        for run, q1, sd in items:
-            m = q1.shape[0]
-            prof_v[run.first : run.last + 1] = p1[off : off + m] * sd / 1000.0
-            off += m
+    prof_v = np.full(N, np.nan)
+    if flat_pts is not None:
+        _profile_speeds(robot, cp, flat_pts, n, prof_v)
     limited_lines = tuple(sorted(set(L[limited].tolist())))
     notes = []
     if fallback_lines:
@@ -416,12 +399,28 @@ def corners(Q, P, is_cp, corner_deg: float, min_len: float) -> np.ndarray:
     Directions in the chord metric (TCP mm, joints at JOINT_LENGTH_MM per rad); motions
     shorter than ``min_len`` in it are not judged (jitter would make any angle), nor motions
     with ``is_cp`` False (PTP, or a tool change: the TCP jumps there)."""
-    d = np.c_[np.diff(P, axis=0), pathmod.JOINT_LENGTH_MM * np.diff(Q, axis=0)]  # motion into i+1
+    N, n = Q.shape
+    d = np.empty((max(N - 1, 0), 3 + n))  # motion into i+1 (filled in place: np.c_ costs more than the rest)
+    np.subtract(P[1:], P[:-1], out=d[:, :3])
+    np.multiply(pathmod.JOINT_LENGTH_MM, np.diff(Q, axis=0), out=d[:, 3:])
     ln = np.linalg.norm(d, axis=1)
     cosang = np.einsum("mi,mi->m", d[:-1], d[1:]) / np.maximum(ln[:-1] * ln[1:], 1e-300)
     judged = (ln[:-1] >= min_len) & (ln[1:] >= min_len) & is_cp[1:-1] & is_cp[2:]
     out = np.zeros(Q.shape[0], bool)
     out[1:-1] = judged & (cosang < math.cos(math.radians(corner_deg)))
+    return out
+
+
+def _tool_changes(toolv: np.ndarray) -> np.ndarray:
+    """(N,) True at the first point and where the tool offset (N, 3) mm moves by more than
+    TOOL_CHANGE_MM from the point before; the norm only where it moves at all (a step of
+    zeros has norm 0: the same answer for a fraction of the work)."""
+    dt = np.diff(toolv, axis=0)
+    out = np.zeros(toolv.shape[0], bool)
+    if out.size:
+        out[0] = True
+    moved = np.flatnonzero((dt[:, 0] != 0.0) | (dt[:, 1] != 0.0) | (dt[:, 2] != 0.0))  # NaN too
+    out[moved + 1] = np.linalg.norm(dt[moved], axis=1) > TOOL_CHANGE_MM
     return out
 
 
@@ -759,22 +758,128 @@ def _segment(run: _Run) -> CPSegment:
                      joints=run.q_points.shape[1])
 
 
-def _achievable(run: _Run, V, tcp_margin):
-    """Per motion a+1..b: the TCP speed the joint limits allow over the whole motion (m/s, capped
-    at the programmed speed) and whether the programmed speed is out of reach."""
-    bnd = run.bounds
-    v_joint = np.sqrt(bnd.x_joint) * bnd.p1 / 1000.0  # m/s at the gridpoints
-    ps = run.point_s
-    m = ps.size
-    res = np.full(m, np.inf)
+TCP_SPEED_BLOCK = 65536  # points per call of the TCP-speed kernel (its temporaries stay in the cache)
+
+
+class _FlatPoints:
+    """The CP runs' points and final profiles laid end to end (:mod:`postproc.timing.flat`):
+    ``ps`` (M,) the points' path parameters, ``pst`` (R+1,) their run starts, and per point
+    the profile's local time ``tau`` and speed ``sd`` (ṡ, 1/s) there: ``CPSegment.time_at``
+    and ``CPSegment.speed_at`` of every run at once, the same operations to the bit."""
+
+    def __init__(self, cp: list[tuple[int, _Run]], traj: Trajectory):
+        segs = [traj.segments[k] for k, _ in cp]
+        self.pst = flat.starts([seg.point_s.size for seg in segs])
+        self.ps = np.concatenate([seg.point_s for seg in segs])
+        gst = flat.starts([seg.s.size for seg in segs])
+        s = np.concatenate([seg.s for seg in segs])
+        sd = np.concatenate([seg.sd for seg in segs])
+        sdd = np.concatenate([seg.sdd for seg in segs])  # G − 1 per run
+        tk = np.concatenate([seg.tk for seg in segs])
+        k = flat.interval_runs(s, gst, self.ps, self.pst)
+        ku = k - flat.run_ids(self.pst)
+        d = np.clip(self.ps - s[k], 0.0, None)
+        x = np.maximum(sd[k] ** 2 + 2.0 * sdd[ku] * d, 0.0)
+        sq = np.sqrt(x)
+        den = sd[k] + sq
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = np.where(den > 0, 2.0 * d / np.where(den > 0, den, 1.0), 0.0)
+        self.tau = np.minimum(tk[k] + tau, tk[k + 1])
+        self.sd = sq
+
+
+def _point_times(traj: Trajectory, fp: _FlatPoints | None, N: int) -> np.ndarray:
+    """(N,) the time of every point, in segment order (the later segment wins at a shared
+    point): a CP run's points at its profile's times, a PTP move's point at its end."""
+    times = np.zeros(N)
+    idx, val = [], []
+    r = 0
+    for seg in traj.segments:
+        if isinstance(seg, CPSegment):
+            a, b = fp.pst[r], fp.pst[r + 1]
+            idx.append(seg.point_index)
+            val.append(seg.t0 + fp.tau[a:b])
+            r += 1
+        else:
+            idx.append(np.array([seg.point], np.int64))
+            val.append(np.array([seg.t0 + seg.duration]))
+    if idx:
+        _assign_in_order(times, np.concatenate(idx), np.concatenate(val))
+    return times
+
+
+def _assign_in_order(out: np.ndarray, idx: np.ndarray, val: np.ndarray) -> None:
+    """``out[i] = v`` for the pairs in order (a later pair wins at a repeated index)."""
+    if idx.size > 1 and not np.all(idx[1:] >= idx[:-1]):  # pragma: no cover - segments come in point order
+        last = idx.size - 1 - np.unique(idx[::-1], return_index=True)[1]
+        out[idx[last]] = val[last]
+        return
+    keep = flat.last_wins(idx)
+    out[idx[keep]] = val[keep]
+
+
+def _profile_speeds(robot, cp: list[tuple[int, _Run]], fp: _FlatPoints, n: int, prof_v: np.ndarray) -> None:
+    """The profile's TCP speed (m/s) at every run's points into ``prof_v``: ‖J_v q′‖ ṡ, q′ of the
+    spline (``JointSpline(point_s, 1)``'s operations), one pass per tool; runs written tool by
+    tool in order of first use, each tool's runs in order (as the per-run loop did)."""
+    by_tool: dict[int, list[int]] = {}
+    for j, (_, run) in enumerate(cp):
+        by_tool.setdefault(run.tool_id, []).append(j)
+    for js in by_tool.values():
+        rs = [cp[j][1] for j in js]
+        pst = flat.starts([r.point_s.size for r in rs])
+        sel = np.concatenate([np.arange(fp.pst[j], fp.pst[j + 1]) for j in js]) if len(js) < len(cp) else slice(None)
+        s = np.clip(fp.ps[sel], 0.0, 1.0)
+        kst = flat.starts([r.spline.s_knots.size for r in rs])
+        xk = np.concatenate([r.spline.s_knots for r in rs])
+        C = np.concatenate([r.spline.c[:, :, :n] for r in rs], axis=1)
+        ki = flat.interval_runs(xk, kst, s, pst)
+        d = s - xk.take(ki)
+        q1 = np.empty((n, s.size))  # eval_pieces of order 1, one row per joint
+        for c in range(n):
+            v = q1[c]
+            np.multiply(C[0, :, c].take(ki), 3.0, out=v)
+            v *= d
+            v += 2.0 * C[1, :, c].take(ki)
+            v *= d
+            v += C[2, :, c].take(ki)
+        q = np.concatenate([r.q_points for r in rs]).T
+        p1 = np.empty(s.size)
+        for a in range(0, s.size, TCP_SPEED_BLOCK):  # elementwise: blocks give the same values
+            b = min(s.size, a + TCP_SPEED_BLOCK)
+            p1[a:b] = kernels.tcp_speed(robot, q[:, a:b], q1[:, a:b], rs[0].tool_t)
+        idx = np.concatenate([np.arange(r.first, r.last + 1) for r in rs])
+        _assign_in_order(prof_v, idx, p1 * fp.sd[sel] / 1000.0)
+
+
+def _achievable_all(cp: list[tuple[int, _Run]], fp: _FlatPoints, V, tcp_margin, achievable: np.ndarray, limited: np.ndarray) -> None:
+    """Per motion a+1..b of every run: the TCP speed the joint limits allow over the whole
+    motion (m/s, capped at the programmed speed) into ``achievable`` and whether the programmed
+    speed is out of reach into ``limited``; all runs at once (the per-run form's operations)."""
+    bnds = [run.bounds for _, run in cp]
+    gst = flat.starts([b.s.size for b in bnds])
+    s = np.concatenate([b.s for b in bnds])
+    v_joint = np.sqrt(np.minimum(np.concatenate([b.x_vel for b in bnds]), np.concatenate([b.x_acc for b in bnds])))
+    v_joint = v_joint * np.concatenate([b.p1 for b in bnds]) / 1000.0  # m/s at the gridpoints
+    ps, pst = fp.ps, fp.pst
+    m = np.diff(pst)
+    grun = flat.run_ids(gst)
+    res = np.full(ps.size, np.inf)
     # gridpoints inside (s_{j-1}, s_j] belong to motion j; one exactly at s_{j-1} to motion j too
-    right = np.clip(np.searchsorted(ps, bnd.s, side="left"), 1, m - 1)
-    left = np.clip(np.searchsorted(ps, bnd.s, side="right"), 1, m - 1)
+    mg = m[grun]
+    right = np.clip(flat.search_runs(ps, pst, s, gst, "left"), 1, mg - 1) + pst[grun]
+    left = np.clip(flat.search_runs(ps, pst, s, gst, "right"), 1, mg - 1) + pst[grun]
     np.minimum.at(res, right, v_joint)
     np.minimum.at(res, left, v_joint)
-    at_pts = np.interp(ps, bnd.s, v_joint)
-    res[1:] = np.minimum(res[1:], np.minimum(at_pts[1:], at_pts[:-1]))
-    prog = V[run.first + 1 : run.last + 1]
-    vj = res[1:]
+    at_pts = flat.interp_runs(ps, pst, s, gst, v_joint)
+    nxt = np.ones(ps.size, bool)
+    nxt[pst[:-1]] = False  # every point but a run's first: its motion
+    pos = np.flatnonzero(nxt)
+    vj = np.minimum(res[pos], np.minimum(at_pts[pos], at_pts[pos - 1]))
+    first = np.array([run.first for _, run in cp], np.int64)
+    rid = flat.run_ids(pst)[pos]
+    gidx = pos - pst[rid] + first[rid]  # the global point of every motion
+    prog = V[gidx]
     lim = vj < prog * (1.0 - tcp_margin) * (1.0 - 1e-6)
-    return np.where(lim, vj, prog), lim
+    achievable[gidx] = np.where(lim, vj, prog)
+    limited[gidx] = lim

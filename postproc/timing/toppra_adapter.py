@@ -19,14 +19,18 @@ times agree within 0.01 % for runs from 10 ms to 30 min, so this is a safety mar
 fix for a failure seen here. The profile is then read as ParametrizeConstAccel does
 (constant s̈ on every interval), but evaluated by :mod:`postproc.timing.trajectory`.
 
-``import toppra`` loads matplotlib (``toppra.algorithm`` imports pyplot): it happens only
-in :func:`_toppra`, on the first call of :func:`solve` or :func:`solve_many`.
+toppra is imported only in :func:`_toppra`, on the first call of :func:`solve` or
+:func:`solve_many`, and without matplotlib (``toppra.algorithm`` imports pyplot for its
+plots: :func:`_import_toppra`).
 """
 
 from __future__ import annotations
 
 import functools
+import importlib
 import logging
+import sys
+import types
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,7 +136,8 @@ def bounds(robot, spline: JointSpline, s: np.ndarray, tool_t: np.ndarray, vmax, 
 
 
 def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3) -> list[Bounds]:
-    """:func:`bounds` of many runs with one tool in one vectorized pass (one Jacobian call).
+    """:func:`bounds` of many runs with one tool in one vectorized pass (the Jacobian in blocks:
+    :func:`_sample_bounds`).
 
     The splines may carry columns beyond the robot's joints (external axes moving with the
     path): their velocity and acceleration bounds ``vmax``, ``amax`` (n + e,) apply to them
@@ -142,8 +147,6 @@ def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3)
     being ``knot_cap[k]`` (mm/s; the least of the two intervals at a knot, as ``_Run.cap_at``).
     Returns the per-run :class:`Bounds`; each also gets ``lo``/``hi``, the least and largest
     first-order bound over the run's samples (see :func:`constant_profile`)."""
-    from postproc.timing.path import tool_transform
-
     R = len(items)
     if R == 0:
         return []
@@ -170,24 +173,15 @@ def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3)
     key = s_all + 2.0 * rid_all
     k = np.clip(np.searchsorted(key_k, key, side="right") - 1, kst[rid_all], kst[rid_all + 1] - 2)
     d = (s_all - key_k[k] + 2.0 * rid_all)[:, None]
-    c0, c1, c2 = C[0, k], C[1, k], C[2, k]
-    nj = robot.n_axes  # the robot's joints; further columns: external axes (mm or deg)
-    q = ((c0[:, :nj] * d + c1[:, :nj]) * d + c2[:, :nj]) * d + C[3, k, :nj]
-    q1_all = (3.0 * c0 * d + 2.0 * c1) * d + c2
-    J = robot.jacobian(q, tool_transform(tool_t))
-    p1_all = np.linalg.norm(np.einsum("kij,kj->ki", J[:, :3, :], q1_all[:, :nj]), axis=1)
     # TCP cap: the least of the two knot intervals at s (as _Run.cap_at)
     hi_k = Kn - 2
     kl = np.clip(np.searchsorted(key_k, key, side="right") - 1 - kst[rid_all], 0, hi_k[rid_all])
     kr = np.clip(np.searchsorted(key_k, key, side="left") - 1 - kst[rid_all], 0, hi_k[rid_all])
     has_cap = np.array([c.size > 0 for c in caps])[rid_all]
     cap = np.where(has_cap, np.minimum(capc[cst[rid_all] + kl], capc[cst[rid_all] + kr]), np.inf)
-    aq = np.abs(q1_all)
-    with np.errstate(divide="ignore"):
-        xv_all = np.where(aq > 0, (vmax / np.where(aq > 0, aq, 1.0)) ** 2, _BIG).min(axis=1)
-        xt_all = np.where(p1_all > 0, (cap / np.where(p1_all > 0, p1_all, 1.0)) ** 2, _BIG)
-    xt_all = np.minimum(xt_all, _BIG)
     S = s.size
+    q1, q2, p1_all, xv_all, xt_all = _sample_bounds(robot, C, k, d, S, cap, tool_t, vmax)
+    xt_all = np.minimum(xt_all, _BIG)
     ni = iv.size
 
     def envelope(x_all):
@@ -198,8 +192,6 @@ def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3)
             x[iv + 1] = np.minimum(x[iv + 1], mid)
         return np.minimum(x, _BIG)
 
-    q1 = q1_all[:S]
-    q2 = (6.0 * c0[:S] * d[:S] + 2.0 * c1[:S])
     xa = acceleration_mvc(q1, q2, amax)
     xf = np.minimum(xv_all, xt_all)
     lo = np.minimum(xf[iv], xf[iv + 1])
@@ -221,6 +213,45 @@ def bounds_many(robot, items, tool_t: np.ndarray, vmax, amax, interior: int = 3)
         out.append(Bounds(s[a:b], q1[a:b], q2[a:b], p1_all[a:b], xv[a:b], xt[a:b], xa[a:b], spread[ia:ib],
                           float(run_lo[r]), float(run_hi[r])))
     return out
+
+
+SAMPLE_BLOCK = 8192  # samples of bounds_many evaluated together (the Jacobian's block: cache-sized, never (M, 6, 6) whole)
+
+
+def _sample_bounds(robot, C, k, d, S, cap, tool_t, vmax):
+    """The per-sample part of :func:`bounds_many`, in blocks of SAMPLE_BLOCK samples: spline
+    pieces ``C`` (4, K, n[+e]) at intervals ``k`` (M,) and offsets ``d`` (M, 1); returns q′ and
+    q″ at the first ``S`` samples (the gridpoints), and per sample ‖dp/ds‖ mm, the joint-velocity
+    bound and the TCP-speed bound on x (cap ``cap`` (M,) mm/s). Each value is computed by the
+    operations of the whole-array form (all elementwise or per row): the same to the bit."""
+    from postproc.timing.path import tool_transform
+
+    M = k.size
+    nj = robot.n_axes  # the robot's joints; further columns: external axes (mm or deg)
+    T = tool_transform(tool_t)
+    q1 = np.empty((S, C.shape[2]))
+    q2 = np.empty((S, C.shape[2]))
+    p1_all = np.empty(M)
+    xv_all = np.empty(M)
+    xt_all = np.empty(M)
+    for a in range(0, M, SAMPLE_BLOCK):
+        b = min(M, a + SAMPLE_BLOCK)
+        kk, dd = k[a:b], d[a:b]
+        c0, c1, c2 = C[0, kk], C[1, kk], C[2, kk]
+        q = ((c0[:, :nj] * dd + c1[:, :nj]) * dd + c2[:, :nj]) * dd + C[3, kk, :nj]
+        q1b = (3.0 * c0 * dd + 2.0 * c1) * dd + c2
+        J = robot.jacobian(q, T)
+        p1 = np.linalg.norm(np.einsum("kij,kj->ki", J[:, :3, :], q1b[:, :nj]), axis=1)
+        p1_all[a:b] = p1
+        aq = np.abs(q1b)
+        with np.errstate(divide="ignore"):
+            xv_all[a:b] = np.where(aq > 0, (vmax / np.where(aq > 0, aq, 1.0)) ** 2, _BIG).min(axis=1)
+            xt_all[a:b] = np.where(p1 > 0, (cap[a:b] / np.where(p1 > 0, p1, 1.0)) ** 2, _BIG)
+        if a < S:  # gridpoints come first
+            g = min(b, S) - a
+            q1[a : a + g] = q1b[:g]
+            q2[a : a + g] = 6.0 * c0[:g] * dd[:g] + 2.0 * c1[:g]
+    return q1, q2, p1_all, xv_all, xt_all
 
 
 def constant_profile(bnd: Bounds, amax: np.ndarray, spread: float = 1.002, curvature: float = 0.5, loss: float = 2e-2):
@@ -379,14 +410,60 @@ def duration_estimate(s: np.ndarray, x_max: np.ndarray) -> float:
     return float(np.sum(np.diff(s) / sd))
 
 
+class _Deferred(types.ModuleType):
+    """Stands in for a module that toppra imports at import time for its plotting helpers
+    only (matplotlib, pyplot): the real module is imported on the first attribute access."""
+
+    def __getattr__(self, name: str):
+        return getattr(importlib.import_module(self.__name__), name)
+
+
+def _import_toppra():
+    """``import toppra`` without matplotlib: toppra imports ``matplotlib.pyplot`` (≈ 0.5 s, a
+    GUI backend probe) for plots this module never asks for. Where matplotlib is not loaded
+    yet, stand-ins are registered for the time of the import only, so toppra's modules bind
+    ``plt`` to a :class:`_Deferred` (their plotting helpers still work: the first use imports
+    the real pyplot), and the process's own ``import matplotlib`` stays the real one."""
+    names = ("matplotlib", "matplotlib.pyplot")
+    if "toppra" in sys.modules or any(nm in sys.modules for nm in names):
+        import toppra
+
+        return
+    mpl, plt = _Deferred(names[0]), _Deferred(names[1])
+    mpl.__path__ = []  # a package: "import matplotlib.pyplot" looks the submodule up in sys.modules
+    mpl.pyplot = plt
+    sys.modules.update({names[0]: mpl, names[1]: plt})
+    try:
+        import toppra
+        import toppra.algorithm  # the modules that import pyplot, while the stand-ins are there
+        import toppra.parametrizer  # noqa: F401
+        deferred = True
+    except Exception:  # noqa: BLE001 - a toppra that needs matplotlib while importing: the plain import below
+        deferred = False
+    finally:
+        for nm, mod in zip(names, (mpl, plt)):
+            if sys.modules.get(nm) is mod:
+                del sys.modules[nm]
+    if not deferred:
+        for nm in [m for m in sys.modules if m == "toppra" or m.startswith("toppra.")]:
+            del sys.modules[nm]
+        import toppra
+        import toppra.algorithm
+        import toppra.parametrizer  # noqa: F401
+
+
 @functools.lru_cache(maxsize=1)
 def _toppra():
     """toppra's solver and path base, and this module's two constraints, made once.
-    ``import toppra`` loads matplotlib (``toppra.algorithm`` imports pyplot): only here."""
-    import toppra  # noqa: F401
+    toppra is imported here (:func:`_import_toppra`), on the first call of :func:`solve` or
+    :func:`solve_many`, not with this module."""
+    _import_toppra()
     from toppra.algorithm import TOPPRA
     from toppra.constraint import DiscretizationType
-    from toppra.constraint.linear_constraint import LinearConstraint, canlinear_colloc_to_interpolate
+    from toppra.constraint.linear_constraint import (
+        LinearConstraint,
+        canlinear_colloc_to_interpolate,
+    )
     from toppra.interpolator import AbstractGeometricPath
 
     logging.getLogger("toppra").setLevel(logging.ERROR)
