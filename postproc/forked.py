@@ -15,6 +15,7 @@ how it was computed.
 
 from __future__ import annotations
 
+import functools
 import mmap
 import os
 import pickle
@@ -146,6 +147,7 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
         code = 0
         try:
             os.close(read_fd)
+            trim_heap()
             outcome = _call(fn, args)
             # an answer that cannot be pickled is not sent: the caller then computes it itself
             data = pickle.dumps(outcome, protocol=pickle.HIGHEST_PROTOCOL)
@@ -160,6 +162,25 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
     pending = Pending(fn, args, pid, read_fd)
     _running.append(pending)
     return pending
+
+
+def trim_heap() -> None:
+    """Hand the free pages of the C heap back to the system (glibc's ``malloc_trim``; nothing
+    where there is none). Freed numpy arrays below the mmap threshold stay in the heap as free
+    chunks: resident, and in a forked child each one the parent reuses is copied on write."""
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
+
+
+@functools.lru_cache(maxsize=1)
+def _malloc_trim():
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):
+        return None
 
 
 SPLIT_MIN_ROWS = 100_000  # fewer rows are not worth a fork (it and the shared pages cost tens of ms)

@@ -136,6 +136,7 @@ def load_programs(path: str | Path) -> list[Program]:
     dat = find_dat(src) if src.suffix.lower() != ".dat" else None
     if dat is not None:
         programs.append(parse_file(dat))
+    forked.trim_heap()  # the parse's work arrays, freed, leave the heap
     return programs
 
 
@@ -381,7 +382,14 @@ def convert_programs(
     """Convert already-parsed Programs (the .src first, then its .dat); the outputs are
     named after ``Program.path``. ``input_paths`` are the files the output must not replace
     (default: the programs' paths)."""
-    step = progress or (lambda stage: None)
+    report_stage = progress or (lambda stage: None)
+
+    def step(stage: str) -> None:
+        # each stage's freed work arrays leave the heap before the next stage allocates its own:
+        # without it they stay resident and the peak grows by ~0.1 GB at a million points
+        forked.trim_heap()
+        report_stage(stage)
+
     step("parse")
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
     cell = make_cell(tool, base, config, external_axes)

@@ -70,6 +70,7 @@ def verify(
         programs = [parse_bytes(data, path) for path, data in emitted]
         tp = extract(programs, cell, robot)
         del programs  # the re-read text and table are not needed past extract (memory)
+        forked.trim_heap()
     except Exception as exc:  # noqa: BLE001 - whatever breaks, the output is not safe
         return [Problem(0, FLAG_VERIFY, f"verification: the emitted program does not read back: {exc}", True)]
     n = len(expected_joints)

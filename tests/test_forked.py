@@ -251,3 +251,31 @@ def test_the_second_core_is_taken_while_a_stage_computes(monkeypatch) -> None:
     assert forked.core_free()  # its answer waits in the pipe: the core is free again
     assert pending.result() == 5
     assert forked.core_free()
+
+
+def test_trim_heap_gives_freed_memory_back_and_is_a_no_op_without_glibc(monkeypatch) -> None:
+    import sys
+
+    if sys.platform.startswith("linux") and forked._malloc_trim() is not None:
+        def rss() -> int:
+            with open("/proc/self/statm") as fh:
+                return int(fh.read().split()[1]) * 4096
+
+        blocks = [np.ones(1000) for _ in range(50_000)]  # 0.4 GB of small arrays in the heap
+        del blocks[::2]
+        del blocks[: len(blocks) // 2]  # 0.3 GB freed in the middle of the heap: still resident
+        before = rss()
+        forked.trim_heap()
+        assert before - rss() > 0.15e9
+    forked._malloc_trim.cache_clear()
+    import ctypes
+
+    def no_libc(*args, **kwargs):
+        raise OSError("no C library")
+
+    monkeypatch.setattr(ctypes, "CDLL", no_libc)
+    try:
+        assert forked._malloc_trim() is None
+        forked.trim_heap()  # nothing to call: nothing happens
+    finally:
+        forked._malloc_trim.cache_clear()
