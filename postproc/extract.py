@@ -200,6 +200,8 @@ def _rows_equal(column: np.ndarray, row: bytes) -> bool:
         return True
     if column.strides[0] == 0:  # one row broadcast
         return column[0].tobytes() == row
+    if column[-1].tobytes() != row:  # most varying columns differ at the ends: no full compare
+        return False
     width = len(row)
     rows = np.ascontiguousarray(column).view(np.uint8).reshape(len(column), width)
     return bool((rows == np.frombuffer(row, dtype=np.uint8)).all())
@@ -444,7 +446,12 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
         filled = values.copy()
         filled[axis] = np.nan
         start = state.xyzabc
-        for j in range(6):
+        # the columns to fill: those a Cartesian row leaves out (CAM lines give every field:
+        # none), all of them where relative rows follow axis rows (_apply_relative reads those)
+        gaps = np.isnan(values)
+        gaps[axis] = False
+        fill_columns = range(6) if rel.any() else np.flatnonzero(gaps.any(axis=0)).tolist()
+        for j in fill_columns:
             col = filled[:, j]
             have = ~np.isnan(col)
             have[axis] = False

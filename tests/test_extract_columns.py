@@ -69,3 +69,43 @@ def test_a_cam_program_leaves_its_constant_columns_broadcast() -> None:
         assert getattr(tp, name).strides[0] != 0, name
     assert np.isnan(tp.target[0]).all() and np.isfinite(tp.target[1:]).all()
     assert np.isfinite(tp.joint_target[0]).all() and np.isnan(tp.joint_target[1:]).all()
+
+
+def _toolpath_both_ways(text: str):
+    from postproc.krl import parse_text
+
+    cell = pipeline.make_cell(tool="0,0,200,0,0,0", base="0,0,0,0,0,0")
+    robot = load_robot("kuka_kr210_2")
+    fast = parse_text(text, "p.src")
+    slow = parse_text(text, "p.src", use_fast_path=False)
+    assert any(type(s).__name__ == "MotionRows" for s in fast.statements)  # the table path is tested
+    return extract([fast], cell, robot), extract([slow], cell, robot)
+
+
+def test_table_rows_fill_left_out_fields_as_statement_by_statement() -> None:
+    """Rows that leave fields out take them from the previous Cartesian target, also across
+    axis rows and before relative rows: the table path gives the per-statement path's targets."""
+    lines = ["DEF p()", "PTP {A1 0, A2 -90, A3 90, A4 0, A5 45, A6 0}",
+             "LIN {X 1500, Y 0, Z 1200, A 0, B 90, C 0} C_DIS"]
+    lines += [f"LIN {{X {1500 + k:.1f}, Y {k * 0.5:.1f}}} C_DIS" for k in range(1, 6)]
+    lines += ["LIN {Z 1210} C_DIS", "PTP {A1 10, A2 -90, A3 90, A4 0, A5 45, A6 0}",
+              "LIN {X 1490} C_DIS", "LIN_REL {X 5, C 1} C_DIS",
+              "PTP {A1 5, A2 -90, A3 90, A4 0, A5 45, A6 0}", "LIN_REL {Y 2} C_DIS", "END"]
+    table, statements = _toolpath_both_ways("\n".join(lines) + "\n")
+    assert len(table) == len(statements) == 13
+    np.testing.assert_array_equal(table.target, statements.target)
+    np.testing.assert_array_equal(table.joint_target, statements.joint_target)
+    np.testing.assert_array_equal(table.flange2robot, statements.flange2robot)
+    assert table.target[7, 2] == 1210.0 and table.target[9, 0] == 1490.0 and table.target[9, 2] == 1210.0
+
+
+def test_table_rows_that_give_every_field() -> None:
+    lines = ["DEF p()", "PTP {A1 0, A2 -90, A3 90, A4 0, A5 45, A6 0}"]
+    lines += [f"LIN {{X {1500 + k:.1f}, Y {k * 0.5:.1f}, Z 1200, A {k:.1f}, B 90, C 0}} C_DIS" for k in range(8)]
+    lines += ["PTP {A1 10, A2 -90, A3 90, A4 0, A5 45, A6 0}", "LIN {X 1400, Y 3, Z 1100, A 0, B 90, C 0}",
+              "PTP {A1 5, A2 -90, A3 90, A4 0, A5 45, A6 0}", "LIN_REL {X 5, Y 0, Z 0, A 0, B 0, C 1}", "END"]
+    table, statements = _toolpath_both_ways("\n".join(lines) + "\n")
+    np.testing.assert_array_equal(table.target, statements.target)
+    np.testing.assert_array_equal(table.flange2robot, statements.flange2robot)
+    assert np.isnan(table.target[[0, 9, 11]]).all() and np.isfinite(table.target[1:9]).all()
+    assert table.target[12, 0] == 1405.0  # relative to the last Cartesian target, across the axis row
