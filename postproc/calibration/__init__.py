@@ -13,25 +13,39 @@ Public API (millimetres and radians inside; files in mm and degrees; ``docs/cali
 
 from __future__ import annotations
 
+import importlib
+
+# what convert needs, imported now (``compensate`` the function must shadow its submodule)
 from postproc.calibration.compensate import REASONS, Compensation, compensate
-from postproc.calibration.errormap import ErrorMap, fit_errormap
 from postproc.calibration.files import Calibration, load_calibration, save_calibration
-from postproc.calibration.geometric import (
-    COMET_NAMES,
-    ErrorModel,
-    GeometricModel,
-    Identification,
-    identify,
-)
-from postproc.calibration.iso9283 import cube_points, pose_accuracy
-from postproc.calibration.measurements import (
-    Measurements,
-    pose_from_spheres,
-    read_errormap_csv,
-    read_measurements,
-)
-from postproc.calibration.plan import Plan, plan_poses
-from postproc.calibration.polynomial import PolynomialModel, fit_polynomial
+
+# The other names and the submodule that holds each: imported when first used (PEP 562), so
+# that ``convert --calibration`` does not pay for what only identification needs (pandas).
+_WHERE = {
+    "REASONS": "compensate", "Compensation": "compensate", "compensate": "compensate",
+    "ErrorMap": "errormap", "fit_errormap": "errormap",
+    "Calibration": "files", "load_calibration": "files", "save_calibration": "files",
+    "COMET_NAMES": "geometric", "ErrorModel": "geometric", "GeometricModel": "geometric",
+    "Identification": "geometric", "identify": "geometric",
+    "cube_points": "iso9283", "pose_accuracy": "iso9283",
+    "Measurements": "measurements", "pose_from_spheres": "measurements",
+    "read_errormap_csv": "measurements", "read_measurements": "measurements",
+    "Plan": "plan", "plan_poses": "plan",
+    "PolynomialModel": "polynomial", "fit_polynomial": "polynomial",
+}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "COMET_NAMES",
