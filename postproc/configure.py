@@ -112,8 +112,15 @@ def all_solutions(robot, toolpath: Toolpath, start: int = 0, stop: int | None = 
 def _wrapped_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Largest joint difference of a and b (..., n) modulo full turns, rad; inf where NaN."""
     d = a - b
-    d = np.abs(d - TWO_PI * np.rint(d / TWO_PI)).max(axis=-1)
-    return np.where(np.isnan(d), np.inf, d)
+    # |d - 2π·rint(d / 2π)| computed in place: the same operations, one work array
+    turns = d / TWO_PI
+    np.rint(turns, out=turns)
+    turns *= TWO_PI
+    np.subtract(d, turns, out=d)
+    np.abs(d, out=d)
+    d = d.max(axis=-1)
+    d[np.isnan(d)] = np.inf
+    return d
 
 
 def _turn_offsets(robot) -> np.ndarray:

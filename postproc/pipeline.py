@@ -447,34 +447,43 @@ def convert_programs(
                 if target.exists() and not force:
                     raise InputError(f"{target} exists: use --force to write over it")
             problems += _clash_problems(outputs, programs)
-            emitted = emit_edits(
-                programs, toolpath, configuration.status, configuration.turn,
-                _header(robot_model, toolpath, settings, calib), new_targets,
-            )
+            header = _header(robot_model, toolpath, settings, calib)
+
+            def program_edits():
+                return emit_edits(programs, toolpath, configuration.status, configuration.turn, header, new_targets)
+
+            emitted = program_edits()
             problems += [Problem(line, FLAG_STATUS, msg, True) for line, msg in emitted.conflicts]
             verify_settings = VerifySettings(margin_deg=settings.margin_deg, flip_deg=settings.flip_deg,
                                              sample_mm=settings.sample_mm, sample_deg=settings.sample_deg)
             checked_before = not any(p.error for p in problems)
 
-            def emit_and_verify(overrides) -> list[Problem]:
-                all_edits = [list(e) for e in emitted.edits]
+            def emit(edits_per_program, overrides) -> None:
+                all_edits = [list(e) for e in edits_per_program]
                 all_edits[0] += vel_cp_edits(programs[0], toolpath, overrides)
                 for target, prog, edits in zip(outputs, programs, all_edits):
                     texts[str(target)] = emit_bytes(prog, edits)
                 step("emit")
+
+            def verified_problems() -> list[Problem]:
                 if not checked_before:
                     return []
                 return verify(robot_model, [(str(t), texts[str(t)]) for t in outputs], cell,
                               toolpath.flange2robot, configuration.joints, toolpath.line, verify_settings)
 
-            verified = emit_and_verify(vel_overrides)
+            emit(emitted.edits, vel_overrides)
+            # the edits are dropped before verify re-reads the text (tens of MB on a long program);
+            # in the rare case that timing limits $VEL.CP they are made again (the same edits)
+            del emitted
+            verified = verified_problems()
             if pending is not None and pending.forked:
                 step("verify")
                 timing, timing_problems, vel_overrides = pending.result()
                 problems += timing_problems
                 step("time")
                 if vel_overrides:  # the $VEL.CP lines go in: what is written is verified again
-                    verified = emit_and_verify(vel_overrides)
+                    emit(program_edits().edits, vel_overrides)
+                    verified = verified_problems()
             problems += verified
             if checked_before and compensation is not None:
                 too_far = ~(np.nan_to_num(compensation, nan=0.0) <= max_correction_mm + 1e-9)

@@ -195,8 +195,14 @@ def _nearest(sol: np.ndarray, ref: np.ndarray) -> np.ndarray:
     if usable.any() and not usable.all():  # branches no row can use: skip them
         sol = sol[:, usable]
     diff = sol - ref[:, None, :]
-    d = np.abs(diff - TWO_PI * np.rint(diff / TWO_PI)).max(axis=2)
-    d = np.where(np.isnan(d), np.inf, d)
+    # |diff - 2π·rint(diff / 2π)| computed in place: the same operations, one work array
+    turns = diff / TWO_PI
+    np.rint(turns, out=turns)
+    turns *= TWO_PI
+    np.subtract(diff, turns, out=diff)
+    np.abs(diff, out=diff)
+    d = diff.max(axis=2)
+    d[np.isnan(d)] = np.inf
     b = np.argmin(d, axis=1)
     q = sol[np.arange(len(sol)), b]
     q = q + TWO_PI * np.round((ref - q) / TWO_PI)
