@@ -26,8 +26,8 @@ ROOT = Path(__file__).resolve().parent.parent
 # run one after the other (using the second core where the work splits in halves); the timing
 # stage then runs in a second process beside check, emit and verify, so its own budget
 # ("timing stage") is their sum and "time" is only the wait for it after verify.
-BUDGET_S = {"gcode": 2.5, "parse": 3.5, "extract": 1.5, "configure": 2.5, "configure+compensate": 4.7, "check": 0.5,
-            "emit": 1.8, "verify": 7.5, "time": 0.3, "write": 0.2}
+BUDGET_S = {"gcode": 2.5, "parse": 3.0, "extract": 1.0, "configure": 2.5, "configure+compensate": 4.7, "check": 0.7,
+            "emit": 1.8, "verify": 7.0, "time": 1.5, "write": 0.3}
 TIMING_STAGE_BUDGET_S = BUDGET_S["check"] + BUDGET_S["emit"] + BUDGET_S["verify"] + BUDGET_S["time"]
 
 
