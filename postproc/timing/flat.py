@@ -13,6 +13,8 @@ within the run; path parameters s ∈ [0, 1].
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 
@@ -26,12 +28,43 @@ def run_ids(st: np.ndarray) -> np.ndarray:
     return np.repeat(np.arange(st.size - 1), np.diff(st))
 
 
+#: queries of the per-run searches handled together (:func:`run_blocks`): their dozen work
+#: arrays stay (B,) ones whatever the number of queries (a million points: 8 MB each otherwise)
+BLOCK = 65536
+
+
+def run_blocks(qst: np.ndarray, block: int | None = None) -> list[tuple[int, int]]:
+    """Ranges of runs [r0, r1) with about ``block`` queries together (a run's queries never
+    split): the per-run functions below do one range at a time, which gives the same values
+    as all at once (each run's result depends on that run only, and the searches are exact)."""
+    block = BLOCK if block is None else block
+    R = qst.size - 1
+    if R <= 0 or qst[-1] <= block:
+        return [(0, max(R, 0))]
+    cut = np.searchsorted(qst, np.arange(block, int(qst[-1]), block), side="left")
+    b = np.unique(np.clip(np.r_[0, cut, R], 0, R)).tolist()
+    return list(itertools.pairwise(b))
+
+
 def search_runs(x: np.ndarray, xst: np.ndarray, q: np.ndarray, qst: np.ndarray, side: str = "right") -> np.ndarray:
     """Per run r: ``np.searchsorted(x[xst[r]:xst[r+1]], q[qst[r]:qst[r+1]], side)`` (local indices).
 
     One global search on keys value + 2·run (exact only while no two values of a run are
     closer than the keys' rounding) gives a first guess; each guess is then moved until the
-    values themselves bracket its query, so the result is exact for any values."""
+    values themselves bracket its query, so the result is exact for any values. In ranges of
+    runs of about BLOCK queries (:func:`run_blocks`)."""
+    blocks = run_blocks(qst)
+    if len(blocks) == 1:
+        return _search_runs(x, xst, q, qst, side)
+    out = np.empty(q.size, np.int64)
+    for r0, r1 in blocks:
+        qa, qb, xa, xb = qst[r0], qst[r1], xst[r0], xst[r1]
+        out[qa:qb] = _search_runs(x[xa:xb], xst[r0 : r1 + 1] - xa, q[qa:qb], qst[r0 : r1 + 1] - qa, side)
+    return out
+
+
+def _search_runs(x: np.ndarray, xst: np.ndarray, q: np.ndarray, qst: np.ndarray, side: str) -> np.ndarray:
+    """:func:`search_runs` of one range of runs."""
     qrun = run_ids(qst)
     key_x = x + 2.0 * run_ids(xst)
     j = np.searchsorted(key_x, q + 2.0 * qrun, side=side)
@@ -58,8 +91,22 @@ def search_runs(x: np.ndarray, xst: np.ndarray, q: np.ndarray, qst: np.ndarray, 
 
 def interval_runs(x: np.ndarray, xst: np.ndarray, q: np.ndarray, qst: np.ndarray) -> np.ndarray:
     """Global index of the interval of every query, as ``clip(searchsorted(x_r, q, "right") − 1, 0, size_r − 2)``
-    in every run (each run at least 2 values)."""
-    k = search_runs(x, xst, q, qst, "right") - 1
+    in every run (each run at least 2 values). In ranges of runs (:func:`run_blocks`)."""
+    blocks = run_blocks(qst)
+    if len(blocks) == 1:
+        return _interval_runs(x, xst, q, qst)
+    out = np.empty(q.size, np.int64)
+    for r0, r1 in blocks:
+        qa, qb, xa, xb = qst[r0], qst[r1], xst[r0], xst[r1]
+        k = out[qa:qb]
+        k[:] = _interval_runs(x[xa:xb], xst[r0 : r1 + 1] - xa, q[qa:qb], qst[r0 : r1 + 1] - qa)
+        k += xa
+    return out
+
+
+def _interval_runs(x: np.ndarray, xst: np.ndarray, q: np.ndarray, qst: np.ndarray) -> np.ndarray:
+    """:func:`interval_runs` of one range of runs."""
+    k = _search_runs(x, xst, q, qst, "right") - 1
     np.clip(k, 0, (np.diff(xst) - 2)[run_ids(qst)], out=k)
     k += xst[run_ids(qst)]
     return k
@@ -76,11 +123,24 @@ def last_wins(idx: np.ndarray) -> np.ndarray:
 
 def interp_runs(q: np.ndarray, qst: np.ndarray, xp: np.ndarray, xst: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """Per run r: ``np.interp(q_r, xp_r, fp_r)`` (xp strictly increasing within every run),
-    with np.interp's own arithmetic (its slope, its exact-hit and NaN rules), bit for bit."""
+    with np.interp's own arithmetic (its slope, its exact-hit and NaN rules), bit for bit. In
+    ranges of runs (:func:`run_blocks`)."""
+    blocks = run_blocks(qst)
+    if len(blocks) == 1:
+        return _interp_runs(q, qst, xp, xst, fp)
+    out = np.empty(q.size, np.result_type(fp.dtype, np.float64))
+    for r0, r1 in blocks:
+        qa, qb, xa, xb = qst[r0], qst[r1], xst[r0], xst[r1]
+        out[qa:qb] = _interp_runs(q[qa:qb], qst[r0 : r1 + 1] - qa, xp[xa:xb], xst[r0 : r1 + 1] - xa, fp[xa:xb])
+    return out
+
+
+def _interp_runs(q: np.ndarray, qst: np.ndarray, xp: np.ndarray, xst: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """:func:`interp_runs` of one range of runs."""
     qrun = run_ids(qst)
     lo = xst[qrun]
     hi = xst[qrun + 1] - 1  # the run's last value
-    j = search_runs(xp, xst, q, qst, "right") - 1 + lo  # global; lo − 1: before the first value
+    j = _search_runs(xp, xst, q, qst, "right") - 1 + lo  # global; lo − 1: before the first value
     below = j < lo
     np.clip(j, lo, hi, out=j)
     jj = np.minimum(j, np.maximum(hi - 1, lo))

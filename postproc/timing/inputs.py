@@ -17,13 +17,16 @@ def timing_inputs(robot, toolpath, configuration) -> dict:
     tcp = F[:, :3, 3] + np.einsum("nij,nj->ni", F[:, :3, :3], tool_t)
     kinds = np.asarray(MOTION_KINDS, dtype=object)[toolpath.kind.astype(np.int64)] if n else np.zeros(0, object)
     cartesian = toolpath.continuous & (kinds != "SPL")
-    aux = np.full((n, 3), np.nan)
+    aux = None  # no CIRC: time_parameterize's default (lines), without an (N, 3) array of NaN
     has_aux = np.isfinite(toolpath.aux).all(axis=1) & toolpath.continuous
     if has_aux.any():
+        aux = np.full((n, 3), np.nan)
         bases = np.array([pose_from_xyzabc(f.as_array()) for f in toolpath.bases])
         B = bases[toolpath.base_id[has_aux]]
         A = pose_from_xyzabc(toolpath.aux[has_aux])
         aux[has_aux] = (B @ A)[:, :3, 3]
+    if n and tools.shape[0] == 1:  # one tool: its offset, not N copies of it (time_parameterize broadcasts)
+        tool_t = tools[0].copy()
     out = {
         "tcp_positions": tcp,
         "vel_cp": toolpath.vel_cp,

@@ -25,7 +25,9 @@ one tool. Its path is built in three steps, all vectorized over the run's points
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,10 +206,14 @@ def densify(robot, Q, P, t, cartesian, aux, tol_mm, tol_rad, max_step_rad=MAX_ST
     j = np.flatnonzero(cartesian[1:]) + 1  # motions into j
     if j.size == 0:
         return ident
-    quat = np.concatenate([quat_from_rot(robot.fk(Q[a : a + CHECK_BLOCK])[:, :3, :3]) for a in range(0, M, CHECK_BLOCK)])
+    quat = np.empty((M, 4))  # filled block by block (a list of blocks and their concatenation: twice the memory)
+    for a in range(0, M, CHECK_BLOCK):
+        quat[a : a + CHECK_BLOCK] = quat_from_rot(robot.fk(Q[a : a + CHECK_BLOCK])[:, :3, :3])
     # chord check at the joint midpoint, in blocks (bounded temporaries on long runs)
     dev = np.empty(j.size)
     odev = np.empty(j.size)
+    step = np.empty(j.size)
+    arc = np.empty(j.size, bool)
     for a in range(0, j.size, CHECK_BLOCK):
         jb = j[a : a + CHECK_BLOCK]
         Tm = robot.fk(0.5 * (Q[jb - 1] + Q[jb]))
@@ -217,8 +223,8 @@ def densify(robot, Q, P, t, cartesian, aux, tol_mm, tol_rad, max_step_rad=MAX_ST
         dev[a : a + jb.size] = np.linalg.norm(pm - target, axis=1)
         Rt = rot_from_quat(slerp(quat[jb - 1], quat[jb], half))
         odev[a : a + jb.size] = rotation_angle(Tm[:, :3, :3], Rt)
-    step = np.max(np.abs(Q[j] - Q[j - 1]), axis=1)
-    arc = np.isfinite(aux[j]).all(axis=1)
+        step[a : a + jb.size] = np.max(np.abs(Q[jb] - Q[jb - 1]), axis=1)  # per row: blocks give the same values
+        arc[a : a + jb.size] = np.isfinite(aux[jb]).all(axis=1)
     need = (dev > 0.25 * tol_mm) | (odev > 0.25 * tol_rad)
     if not need.any():
         return ident
@@ -286,9 +292,7 @@ def split_long(robot, dense: DensePoints, t: np.ndarray, run_of: np.ndarray, rat
     M = q.shape[0]
     if M < 3:
         return dense
-    dp = np.diff(p, axis=0)
-    dq = np.diff(q, axis=0)
-    step = np.sqrt(np.einsum("mi,mi->m", dp, dp) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", dq, dq))
+    step = chord_steps(q, p)
     step[run_of[1:] != run_of[:-1]] = 0.0
     ref = np.maximum(np.r_[0.0, step[:-1]], np.r_[step[1:], 0.0])
     long_ = (ref > 0) & (step > ratio * ref)
@@ -365,6 +369,25 @@ def _solve_motions(robot, Q, P, quat, t, aux, j, k):
 # 2. parameter and decimation
 
 
+#: steps whose chord :func:`chord_steps` computes together
+STEP_BLOCK = 65536
+
+
+def chord_steps(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Chord length (M−1,) mm of every step between points ``q`` (M, n), ``p`` (M, 3): the TCP
+    distance with joint motion at JOINT_LENGTH_MM per rad. In blocks of STEP_BLOCK steps (the
+    differences are (B, n) work arrays, not (M, n) ones); every value is computed per row by the
+    operations of the whole-array form, the same to the bit."""
+    M = q.shape[0]
+    out = np.empty(max(M - 1, 0))
+    for a in range(0, M - 1, STEP_BLOCK):
+        b = min(M - 1, a + STEP_BLOCK)
+        dp = p[a + 1 : b + 1] - p[a:b]
+        dq = q[a + 1 : b + 1] - q[a:b]
+        np.sqrt(np.einsum("mi,mi->m", dp, dp) + JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", dq, dq), out=out[a:b])
+    return out
+
+
 def chord_parameter(q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Cumulative chord length u (M,) in mm: TCP distance with joint motion at JOINT_LENGTH_MM per rad."""
     dp = np.diff(p, axis=0)
@@ -406,28 +429,64 @@ def _interval_sums(k: np.ndarray, w: np.ndarray, K: int) -> np.ndarray:
     return out
 
 
+#: points of a smoothing step evaluated together (:func:`_smooth`), cut where an interval starts
+SMOOTH_BLOCK = 65536
+
+
+def _block_cuts(k: np.ndarray, block: int) -> np.ndarray:
+    """Block boundaries (B+1,) of about ``block`` points over ``k`` (M,) nondecreasing, each at
+    the start of an interval (a value of ``k``): no interval's points straddle two blocks."""
+    M = k.size
+    if M <= block:
+        return np.array([0, M], np.int64)
+    bd = np.r_[0, np.flatnonzero(k[1:] != k[:-1]) + 1]
+    pos = np.searchsorted(bd, np.arange(block, M, block))
+    return np.unique(np.r_[0, bd[pos[pos < bd.size]], M])
+
+
+def _interval_sums_into(out: np.ndarray, k: np.ndarray, w: np.ndarray) -> None:
+    """``out[k] = Σ w`` per interval of the rows of ``w`` (nondecreasing ``k``): the assignment of
+    :func:`_interval_sums` for one block whose intervals no other block has."""
+    if k.size:
+        bd = np.r_[0, np.flatnonzero(k[1:] != k[:-1]) + 1]
+        out[k[bd]] = np.add.reduceat(w, bd, axis=0)
+
+
 def _smooth(u, q, idx, qk, fixed, kstarts, k, iters: int):
     """Move the free knot values towards a least-squares fit of all points: each knot by the
-    mean residual of the points around it, weighted by its hat function (Jacobi steps)."""
+    mean residual of the points around it, weighted by its hat function (Jacobi steps).
+
+    The residuals are evaluated in blocks of about SMOOTH_BLOCK points cut at interval starts
+    (two (B, n) work arrays instead of (M, n) ones): every interval's sum is the reduction of
+    the same rows, in the same layout, as over the whole array; the same values to the bit."""
     K = idx.size
     if iters <= 0 or not (~fixed).any():
         return qk
     uk = u[idx]
     ukk = uk.take(k)
     wr = (u - ukk) / (uk.take(k + 1) - ukk)
+    del ukk
     wl = 1.0 - wr
     den = _interval_sums(k, wl, K)
     den[1:] += _interval_sums(k, wr, K)[:-1]
+    del wr
     free = np.flatnonzero(~fixed & (den > 0))
     inv = 1.0 / den[free]
+    cuts = _block_cuts(k, SMOOTH_BLOCK).tolist()
+    n = qk.shape[1]
     for _ in range(iters):
         c = fit_many(uk, qk, kstarts)
-        e = _eval_rows(uk, c, k, u)
-        e -= q
-        we = e * wl[:, None]
-        num = _interval_sums(k, we, K)
-        np.subtract(e, we, out=e)  # wr·e
-        num[1:] += _interval_sums(k, e, K)[:-1]
+        num = np.zeros((K, n))
+        num_r = np.zeros((K, n))
+        for a, b in itertools.pairwise(cuts):
+            kb = k[a:b]
+            e = _eval_rows(uk, c, kb, u[a:b])
+            e -= q[a:b]
+            we = e * wl[a:b, None]
+            _interval_sums_into(num, kb, we)
+            np.subtract(e, we, out=e)  # wr·e
+            _interval_sums_into(num_r, kb, e)
+        num[1:] += num_r[:-1]
         qk[free] -= num[free] * inv[:, None]
     return qk
 
@@ -468,7 +527,7 @@ def decimate(
 
 
 def decimate_many(
-    u: np.ndarray, q: np.ndarray, J: np.ndarray, tol_mm: float, tol_rad: float, mandatory: np.ndarray, starts: np.ndarray,
+    u: np.ndarray, q: np.ndarray, J: np.ndarray | Callable[[np.ndarray], np.ndarray], tol_mm: float, tol_rad: float, mandatory: np.ndarray, starts: np.ndarray,
     joint_tol_rad: float | None = None, initial_mm: float = 20.0, max_rounds: int = 60,
     uniform_tol: float = 2e-3, max_reparam: int = 4, smooth_iters: int = 2,
     extra: tuple[np.ndarray, np.ndarray] | None = None,
@@ -479,6 +538,10 @@ def decimate_many(
 
     ``extra``: (values (M, e), tolerances (e,)[, chord weights (e,)]) further path coordinates
     (external axes) fitted with the joints, within their own tolerance, part of the arc length.
+
+    ``J``: the Jacobians (M, 6, n) at the points, or a function giving them for joints (B, n)
+    (``robot.jacobian`` with the tool): then they are evaluated in blocks every round, never
+    held for all points (288 bytes a point: 144 MB on a run of 500,000), the same values.
 
     Returns ``keep`` (M,) bool, knot values (M, n[+e]) (valid where kept), the re-parameterized
     ``u`` (M,), and per run the largest error ratio, the speed deviation and the rounds."""
@@ -521,7 +584,7 @@ def decimate_many(
         else:
             us, ks, rs = u.take(sel), keep.take(sel), rid.take(sel)
             if cached is None or not np.array_equal(cached[0], runs):  # the same runs as the round before: same copies
-                cached = (runs, qa.take(sel, axis=0), J.take(sel, axis=0))
+                cached = (runs, qa.take(sel, axis=0), J if callable(J) else J.take(sel, axis=0))
             qs, Js = cached[1], cached[2]
         sz = sizes[runs]
         st = np.r_[0, np.cumsum(sz)]
@@ -585,6 +648,9 @@ def decimate_many(
 #: points whose errors are evaluated together (:func:`_errors`): (B, 6) work arrays of a few
 #: hundred kB instead of (M, 6) ones of tens of MB on a long run
 ERROR_BLOCK = 8192
+#: points of a Jacobian block when :func:`decimate_many` evaluates it (a multiple of ERROR_BLOCK:
+#: fewer calls, each of which costs about a millisecond beside its points; 9 MB)
+JACOBIAN_BLOCK = 4 * ERROR_BLOCK
 
 
 def _errors(us, qs, Js, uk, c, k, n, tol_mm, tol_rad, jtol, etol, ew):
@@ -592,7 +658,9 @@ def _errors(us, qs, Js, uk, c, k, n, tol_mm, tol_rad, jtol, etol, ew):
     component along the path tangent J·q′, least squares in the metric mm, rad·tol_mm/tol_rad;
     each joint within ``jtol``, each further column within ``etol``) and the spline's speed
     ‖d(p, L·q[, w·e])/du‖ (mm/mm). ``us`` (m,) parameters, ``qs`` (m, n[+e]) the points, ``Js``
-    (m, 6, n) their Jacobians, the spline ``uk``, ``c`` with intervals ``k`` (m,).
+    (m, 6, n) their Jacobians (or the function giving them for joints (B, n): evaluated in
+    blocks of JACOBIAN_BLOCK, C-contiguous as slices of the whole array are), the spline
+    ``uk``, ``c`` with intervals ``k`` (m,).
 
     Computed in blocks of ERROR_BLOCK points: every operation is elementwise or per point (the
     Jacobian products per point), so the values are those of the whole-array form, bit for bit."""
@@ -602,11 +670,19 @@ def _errors(us, qs, Js, uk, c, k, n, tol_mm, tol_rad, jtol, etol, ew):
     w2 = np.r_[1.0, 1.0, 1.0, L * L, L * L, L * L]
     ratio = np.empty(m)
     speed = np.empty(m)
+    jac = Js if callable(Js) else None
+    ja, Jblk = 0, None
     for a in range(0, m, block):
         b = min(m, a + block)
         e, d = _value_and_slope(uk, c, k[a:b], us[a:b])
         e -= qs[a:b]
-        Jb = Js[a:b]
+        if jac is None:
+            Jb = Js[a:b]
+        else:
+            if Jblk is None or b > ja + Jblk.shape[0]:
+                ja = a
+                Jblk = jac(qs[a : min(m, a + JACOBIAN_BLOCK), :n])
+            Jb = Jblk[a - ja : b - ja]
         xi = np.einsum("mij,mj->mi", Jb, e[:, :n], optimize=True)
         eta = np.einsum("mij,mj->mi", Jb, d[:, :n], optimize=True)
         den = np.einsum("mi,mi,i->m", eta, eta, w2)

@@ -15,9 +15,10 @@ around it are split and the run is planned again (at most three times).
 
 from __future__ import annotations
 
+import functools
 import math
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -198,7 +199,7 @@ def time_parameterize(
     cont = _arr(continuous, (N,), "continuous", bool)
     L = _arr(lines, (N,), "lines", np.int64)
     cart = cont.copy() if cartesian is None else (_arr(cartesian, (N,), "cartesian", bool) & cont)
-    aux = np.full((N, 3), np.nan) if aux_positions is None else _arr(aux_positions, (N, 3), "aux_positions")
+    aux = None if aux_positions is None else _arr(aux_positions, (N, 3), "aux_positions")  # None: no CIRC (NaN rows made per chunk)
     for name, v in (("vel_scale", vel_scale), ("acc_scale", acc_scale), ("tolerance_mm", tolerance_mm), ("tolerance_deg", tolerance_deg)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"timing: {name} must be a positive number, got {v!r}")
@@ -233,7 +234,7 @@ def time_parameterize(
     if tool_offsets is None:
         toolv = pathmod.tool_offsets(robot, Q, P)
     else:
-        toolv = np.broadcast_to(np.asarray(tool_offsets, dtype=np.float64), (N, 3)).copy()
+        toolv = np.broadcast_to(np.asarray(tool_offsets, dtype=np.float64), (N, 3))  # read only: no copy
     change = _tool_changes(toolv)
     tool_group = np.cumsum(change) - 1
     tools = toolv[change]
@@ -262,7 +263,6 @@ def time_parameterize(
     vplan = vall * (1.0 - margin)
     aplan = aall * (1.0 - margin)
     planner = PTPPlanner(vall, aall, np.r_[jmax, ej])
-    X = np.c_[Q, E]  # every planned axis
     segments: list = []
     runs: dict[int, _Run] = {}
     achievable = np.full(N, np.nan)
@@ -303,7 +303,7 @@ def time_parameterize(
         if seg[0] == "ptp":
             t0 = _time.perf_counter()
             k = seg[1]
-            plan = planner.plan(X[k - 1], X[k])
+            plan = planner.plan(_axes(Q, E, k - 1), _axes(Q, E, k))
             clock["ruckig"] += _time.perf_counter() - t0
             if not plan.ok:
                 return failed(f"line {int(L[k])}: PTP move cannot be planned: {plan.message}")
@@ -312,7 +312,8 @@ def time_parameterize(
         run = next(it)
         a, b = run.first, run.last
         if run.spline is None:  # the run does not move
-            zero = planner.plan(X[a], X[a])
+            x_a = _axes(Q, E, a)
+            zero = planner.plan(x_a, x_a)
             segments.append(PTPSegment(0.0, zero, Q[a].copy(), Q[a].copy(), b, run.tool_id, e1=E[a].copy() if ne else None))
             continue
         runs[len(segments)] = run
@@ -355,6 +356,9 @@ def time_parameterize(
         found = verifymod.verify(traj, vall, aall, V, rate_hz=verify_rate_hz, tolerance=verify_tolerance, refine_at=0.5 * verify_tolerance, refine_tcp_at=1e-9)
         clock["verify"] += _time.perf_counter() - t1
     ver = found.verification
+    del found
+    for run in runs.values():  # planned: the path derivatives at the gridpoints are needed no more
+        run.bounds = _without_derivatives(run.bounds)
     cp = list(runs.items())  # (segment index, run), in segment order
     flat_pts = _FlatPoints(cp, traj) if cp else None
     if flat_pts is not None:  # on the final grids
@@ -364,7 +368,7 @@ def time_parameterize(
     times = np.maximum.accumulate(times)  # points of a run that does not move: the time of the one before
     prof_v = np.full(N, np.nan)
     if flat_pts is not None:
-        _profile_speeds(robot, cp, flat_pts, n, prof_v)
+        _profile_speeds(robot, cp, flat_pts, n, prof_v, Q)
     limited_lines = tuple(sorted(set(L[limited].tolist())))
     notes = []
     if fallback_lines:
@@ -393,21 +397,34 @@ def time_parameterize(
 # ---------------------------------------------------------------------------
 
 
+def _axes(Q: np.ndarray, E: np.ndarray, k: int) -> np.ndarray:
+    """Every planned axis (n + e,) at point k: the joints, then the external axes."""
+    return np.r_[Q[k], E[k]] if E.shape[1] else Q[k].copy()
+
+
+CORNER_BLOCK = 65536  # points of :func:`corners` judged together ((B, 3 + n) directions, not (N, 3 + n))
+
+
 def corners(Q, P, is_cp, corner_deg: float, min_len: float) -> np.ndarray:
     """(N,) True at points i where CP motions i and i+1 meet at an angle above ``corner_deg``.
 
     Directions in the chord metric (TCP mm, joints at JOINT_LENGTH_MM per rad); motions
     shorter than ``min_len`` in it are not judged (jitter would make any angle), nor motions
-    with ``is_cp`` False (PTP, or a tool change: the TCP jumps there)."""
+    with ``is_cp`` False (PTP, or a tool change: the TCP jumps there). In blocks of
+    CORNER_BLOCK points: every value is computed per motion (row) by the operations of the
+    whole-array form, the same to the bit."""
     N, n = Q.shape
-    d = np.empty((max(N - 1, 0), 3 + n))  # motion into i+1 (filled in place: np.c_ costs more than the rest)
-    np.subtract(P[1:], P[:-1], out=d[:, :3])
-    np.multiply(pathmod.JOINT_LENGTH_MM, np.diff(Q, axis=0), out=d[:, 3:])
-    ln = np.linalg.norm(d, axis=1)
-    cosang = np.einsum("mi,mi->m", d[:-1], d[1:]) / np.maximum(ln[:-1] * ln[1:], 1e-300)
-    judged = (ln[:-1] >= min_len) & (ln[1:] >= min_len) & is_cp[1:-1] & is_cp[2:]
-    out = np.zeros(Q.shape[0], bool)
-    out[1:-1] = judged & (cosang < math.cos(math.radians(corner_deg)))
+    out = np.zeros(N, bool)
+    cos_max = math.cos(math.radians(corner_deg))
+    for a in range(0, N - 2, CORNER_BLOCK):  # points a+1 .. b: motions into a+1 .. b+1
+        b = min(N - 2, a + CORNER_BLOCK)
+        d = np.empty((b - a + 1, 3 + n))  # motion into i+1 (filled in place: np.c_ costs more than the rest)
+        np.subtract(P[a + 1 : b + 2], P[a : b + 1], out=d[:, :3])
+        np.multiply(pathmod.JOINT_LENGTH_MM, np.diff(Q[a : b + 2], axis=0), out=d[:, 3:])
+        ln = np.linalg.norm(d, axis=1)
+        cosang = np.einsum("mi,mi->m", d[:-1], d[1:]) / np.maximum(ln[:-1] * ln[1:], 1e-300)
+        judged = (ln[:-1] >= min_len) & (ln[1:] >= min_len) & is_cp[a + 1 : b + 1] & is_cp[a + 2 : b + 2]
+        out[a + 1 : b + 1] = judged & (cosang < cos_max)
     return out
 
 
@@ -415,12 +432,15 @@ def _tool_changes(toolv: np.ndarray) -> np.ndarray:
     """(N,) True at the first point and where the tool offset (N, 3) mm moves by more than
     TOOL_CHANGE_MM from the point before; the norm only where it moves at all (a step of
     zeros has norm 0: the same answer for a fraction of the work)."""
-    dt = np.diff(toolv, axis=0)
-    out = np.zeros(toolv.shape[0], bool)
+    N = toolv.shape[0]
+    out = np.zeros(N, bool)
     if out.size:
         out[0] = True
-    moved = np.flatnonzero((dt[:, 0] != 0.0) | (dt[:, 1] != 0.0) | (dt[:, 2] != 0.0))  # NaN too
-    out[moved + 1] = np.linalg.norm(dt[moved], axis=1) > TOOL_CHANGE_MM
+    for a in range(0, N - 1, CORNER_BLOCK):  # steps a .. b−1 ((B, 3) differences, not (N, 3))
+        b = min(N - 1, a + CORNER_BLOCK)
+        dt = toolv[a + 1 : b + 1] - toolv[a:b]
+        moved = np.flatnonzero((dt[:, 0] != 0.0) | (dt[:, 1] != 0.0) | (dt[:, 2] != 0.0))  # NaN too
+        out[a + 1 + moved] = np.linalg.norm(dt[moved], axis=1) > TOOL_CHANGE_MM
     return out
 
 
@@ -448,6 +468,9 @@ def _ranges(lines: tuple[int, ...], limit: int = 8) -> str:
 
 
 PREPARE_CHUNK = 100_000  # points of the runs prepared together (bounded work arrays, cache-sized)
+#: unique points up to which the decimation gets the Jacobians as one array (evaluated once;
+#: 288 bytes a point); beyond, a function it evaluates in blocks every round
+JACOBIAN_RESIDENT = 131_072
 
 
 def _prepare_runs(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv, ext=None) -> list[_Run]:
@@ -468,7 +491,8 @@ def _prepare_runs(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_
 
 
 def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol_rad, tcp_margin, per_knot, min_iv, ext=None) -> list[_Run]:
-    """Runs ``ab`` (first, last point) prepared together; ``ext`` (E (N, e), tolerances (e,),
+    """Runs ``ab`` (first, last point) prepared together; ``aux`` (N, 3) the CIRC auxiliary points
+    (NaN rows for lines) or None (every motion a line); ``ext`` (E (N, e), tolerances (e,),
     chord weights (e,)): external axes, linear in each motion, fitted as further columns."""
     R = len(ab)
     out: list[_Run | None] = [None] * R
@@ -482,19 +506,19 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         st = np.r_[0, np.cumsum(m)]
         gidx = np.repeat(A[rr] - st[:-1], m) + np.arange(st[-1])  # concatenated -> global point
         q = Q[gidx]
-        p = P[gidx].copy()
+        p = P[gidx]  # fancy indexing: copies already
         p[st[:-1]] = pathmod.tcp_positions_of(robot, q[st[:-1]], t)  # the start with this run's tool
-        cartc = cart[gidx].copy()
+        cartc = cart[gidx]
         cartc[st[:-1]] = False
-        dense = pathmod.densify(robot, q, p, t, cartc, aux[gidx], tol_mm, tol_rad)
+        aux_g = np.full((gidx.size, 3), np.nan) if aux is None else aux[gidx]
+        dense = pathmod.densify(robot, q, p, t, cartc, aux_g, tol_mm, tol_rad)
+        del q, p, cartc, aux_g  # the dense points hold them (or their densified copies)
         own = np.searchsorted(st, dense.owner, side="right") - 1  # run (in rr) of every dense point
         dense = pathmod.split_long(robot, dense, t, own)
         own = np.searchsorted(st, dense.owner, side="right") - 1
         pos_orig = np.flatnonzero(dense.original)
         dfirst, dlast = pos_orig[st[:-1]], pos_orig[st[1:] - 1]
-        dp = np.diff(dense.p, axis=0)
-        dq = np.diff(dense.q, axis=0)
-        step = np.sqrt(np.einsum("mi,mi->m", dp, dp) + pathmod.JOINT_LENGTH_MM**2 * np.einsum("mi,mi->m", dq, dq))
+        step = pathmod.chord_steps(dense.q, dense.p)
         step[own[1:] != own[:-1]] = 0.0
         ed = None
         if ext is not None:  # E linear in each motion (in the robot's chord fraction), part of the chord metric
@@ -511,6 +535,7 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
             de[own[1:] != own[:-1]] = 0.0
             step = np.sqrt(step * step + np.einsum("mi,mi->m", de, de))
         u = np.r_[0.0, np.cumsum(step)]
+        del step
         u -= np.repeat(u[dfirst], np.diff(np.r_[dfirst, u.size]))
         total = u[dlast]
         moving = total > 1e-9
@@ -529,8 +554,15 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         uniq &= mv
         uidx = np.flatnonzero(uniq)
         ui_of = np.cumsum(uniq) - 1
-        qu, uu, ru = dense.q[uidx], u[uidx], own[uidx]
-        J = robot.jacobian(qu, pathmod.tool_transform(t))
+        whole = uidx.size == u.size  # every point distinct (the rule on CAM paths): no copies
+        qu = dense.q if whole else dense.q[uidx]
+        uu = u if whole else u[uidx]
+        ru = own if whole else own[uidx]
+        tool_T = pathmod.tool_transform(t)
+        if uidx.size <= JACOBIAN_RESIDENT:  # evaluated once, held through the rounds
+            J = robot.jacobian(qu, tool_T)
+        else:  # a long run: in blocks, every round (never (M, 6, 6) whole)
+            J = functools.partial(robot.jacobian, tcp=tool_T)
         # mandatory knots: original points where the programmed speed changes, ends of fallback motions
         vg = V[gidx]
         must_d = np.zeros(u.size, bool)
@@ -538,16 +570,21 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         inner[st[:-1]] = False
         inner[st[1:] - 1] = False
         ch = np.flatnonzero(inner[:-1] & (vg[:-1] != vg[1:]))
+        del vg, inner
         must_d[pos_orig[ch]] = True
         if dense.fallback.size:
             must_d[pos_orig[dense.fallback]] = True
             must_d[pos_orig[dense.fallback - 1]] = True
         must = np.zeros(uidx.size, bool)
         must[ui_of[np.flatnonzero(must_d & mv)]] = True
+        ui_orig = ui_of[pos_orig]  # the unique point of every original point (all that is needed below)
+        owner, fallback = dense.owner, dense.fallback
         mr = np.flatnonzero(moving)
         ust = np.r_[0, np.cumsum(np.bincount(ru, minlength=rr.size)[mr])]
         extra = None if ed is None else (ed[uidx], ext[1], ext[2])
+        del must_d, mv, uniq, ui_of, ru, own, dense, ed  # before the decimation's work arrays
         keep, values, u2, _, _, _ = pathmod.decimate_many(uu, qu, J, tol_mm, tol_rad, must, ust, extra=extra)
+        del qu, uu, u, J, extra, must
         tot = u2[ust[1:] - 1]
         kidx = np.flatnonzero(keep)
         krun = np.searchsorted(ust, kidx, side="right") - 1
@@ -555,9 +592,9 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
         sk = u2[kidx] / tot[krun]
         sk[kst[1:] - 1] = 1.0
         vk = values[kidx]
+        del values, keep
         C = pathmod.fit_many(sk, vk, kst)
-        owner_g = gidx[dense.owner[uidx]]  # global point owning every unique point
-        kcap = V[owner_g[kidx]] * 1000.0 * (1.0 - tcp_margin)
+        kcap = V[gidx[owner[uidx[kidx]]]] * 1000.0 * (1.0 - tcp_margin)  # the global point owning every knot
         grids = make_grids(sk, kst, per_knot, min_iv)
         for j, k in enumerate(mr):
             r = rr[k]
@@ -565,9 +602,8 @@ def _prepare_chunk(robot, Q, P, V, cart, aux, tool_group, ab, tools, tol_mm, tol
             ka, kb = kst[j], kst[j + 1]
             knots = sk[ka:kb]
             spline = pathmod.JointSpline.from_pieces(knots, vk[ka:kb], C[:, ka:kb])
-            po = pos_orig[st[k] : st[k + 1]]
-            point_s = np.minimum(u2[ui_of[po]] / tot[j], 1.0)
-            fl = tuple(int(gidx[x]) for x in dense.fallback[fb_run == k])
+            point_s = np.minimum(u2[ui_orig[st[k] : st[k + 1]]] / tot[j], 1.0)
+            fl = tuple(int(gidx[x]) for x in fallback[fb_run == k])
             out[r] = _Run(a, b, int(tid), t, spline, knots, kcap[ka + 1 : kb], point_s, Q[a : b + 1],
                           grids[j], knots_count=int(kb - ka), dense_count=int(dcount[k]), fallback_lines=fl)
     return out  # type: ignore[return-value]
@@ -752,6 +788,13 @@ def _rest_refined(robot, run: _Run, vplan, aplan, b=None) -> np.ndarray:
     return np.unique(np.r_[g, *extra]) if extra else g
 
 
+def _without_derivatives(b: toppra_adapter.Bounds) -> toppra_adapter.Bounds:
+    """``b`` without q′, q″ (two (K, n) arrays: 47 MB at a million points), for the per-point
+    results after planning, which read the bounds on x and ‖p′‖ only."""
+    none = np.zeros((0, b.q1.shape[1]))
+    return replace(b, q1=none, q2=none)
+
+
 def _segment(run: _Run) -> CPSegment:
     pr = run.profile
     return CPSegment(0.0, run.spline, pr.s, pr.sd, pr.sdd, pr.t, run.point_s, np.arange(run.first, run.last + 1), run.tool_id,
@@ -777,15 +820,21 @@ class _FlatPoints:
         sdd = np.concatenate([seg.sdd for seg in segs])  # G − 1 per run
         tk = np.concatenate([seg.tk for seg in segs])
         k = flat.interval_runs(s, gst, self.ps, self.pst)
-        ku = k - flat.run_ids(self.pst)
-        d = np.clip(self.ps - s[k], 0.0, None)
-        x = np.maximum(sd[k] ** 2 + 2.0 * sdd[ku] * d, 0.0)
-        sq = np.sqrt(x)
-        den = sd[k] + sq
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tau = np.where(den > 0, 2.0 * d / np.where(den > 0, den, 1.0), 0.0)
-        self.tau = np.minimum(tk[k] + tau, tk[k + 1])
-        self.sd = sq
+        ku = flat.run_ids(self.pst)
+        np.subtract(k, ku, out=ku)
+        M = self.ps.size
+        self.tau = np.empty(M)
+        self.sd = np.empty(M)
+        for a in range(0, M, TCP_SPEED_BLOCK):  # elementwise: blocks give the same values
+            b = min(M, a + TCP_SPEED_BLOCK)
+            kb = k[a:b]
+            d = np.clip(self.ps[a:b] - s[kb], 0.0, None)
+            x = np.maximum(sd[kb] ** 2 + 2.0 * sdd[ku[a:b]] * d, 0.0)
+            sq = np.sqrt(x, out=self.sd[a:b])
+            den = sd[kb] + sq
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tau = np.where(den > 0, 2.0 * d / np.where(den > 0, den, 1.0), 0.0)
+            np.minimum(tk[kb] + tau, tk[kb + 1], out=self.tau[a:b])
 
 
 def _point_times(traj: Trajectory, fp: _FlatPoints | None, N: int) -> np.ndarray:
@@ -818,38 +867,54 @@ def _assign_in_order(out: np.ndarray, idx: np.ndarray, val: np.ndarray) -> None:
     out[idx[keep]] = val[keep]
 
 
-def _profile_speeds(robot, cp: list[tuple[int, _Run]], fp: _FlatPoints, n: int, prof_v: np.ndarray) -> None:
+def _profile_speeds(robot, cp: list[tuple[int, _Run]], fp: _FlatPoints, n: int, prof_v: np.ndarray, Q: np.ndarray) -> None:
     """The profile's TCP speed (m/s) at every run's points into ``prof_v``: ‖J_v q′‖ ṡ, q′ of the
     spline (``JointSpline(point_s, 1)``'s operations), one pass per tool; runs written tool by
-    tool in order of first use, each tool's runs in order (as the per-run loop did)."""
+    tool in order of first use, each tool's runs in order (as the per-run loop did). ``Q`` (N, n)
+    the joints of every point (the runs' ``q_points`` are its rows).
+
+    By ranges of runs of about TCP_SPEED_BLOCK points (:func:`flat.run_blocks`), q and q′ as rows
+    (n, B) of at most TCP_SPEED_BLOCK points: every value elementwise, the same to the bit; a
+    point shared by two runs is written by the later one in any case."""
     by_tool: dict[int, list[int]] = {}
     for j, (_, run) in enumerate(cp):
         by_tool.setdefault(run.tool_id, []).append(j)
     for js in by_tool.values():
         rs = [cp[j][1] for j in js]
         pst = flat.starts([r.point_s.size for r in rs])
-        sel = np.concatenate([np.arange(fp.pst[j], fp.pst[j + 1]) for j in js]) if len(js) < len(cp) else slice(None)
-        s = np.clip(fp.ps[sel], 0.0, 1.0)
         kst = flat.starts([r.spline.s_knots.size for r in rs])
         xk = np.concatenate([r.spline.s_knots for r in rs])
         C = np.concatenate([r.spline.c[:, :, :n] for r in rs], axis=1)
-        ki = flat.interval_runs(xk, kst, s, pst)
-        d = s - xk.take(ki)
-        q1 = np.empty((n, s.size))  # eval_pieces of order 1, one row per joint
-        for c in range(n):
-            v = q1[c]
-            np.multiply(C[0, :, c].take(ki), 3.0, out=v)
-            v *= d
-            v += 2.0 * C[1, :, c].take(ki)
-            v *= d
-            v += C[2, :, c].take(ki)
-        q = np.concatenate([r.q_points for r in rs]).T
-        p1 = np.empty(s.size)
-        for a in range(0, s.size, TCP_SPEED_BLOCK):  # elementwise: blocks give the same values
-            b = min(s.size, a + TCP_SPEED_BLOCK)
-            p1[a:b] = kernels.tcp_speed(robot, q[:, a:b], q1[:, a:b], rs[0].tool_t)
-        idx = np.concatenate([np.arange(r.first, r.last + 1) for r in rs])
-        _assign_in_order(prof_v, idx, p1 * fp.sd[sel] / 1000.0)
+        whole = len(js) == len(cp)  # then js is 0 … R−1: the tool's points are fp's
+        for r0, r1 in flat.run_blocks(pst, TCP_SPEED_BLOCK):
+            if whole:
+                sel = slice(fp.pst[r0], fp.pst[r1])
+            else:
+                sel = np.concatenate([np.arange(fp.pst[j], fp.pst[j + 1]) for j in js[r0:r1]])
+            s = np.clip(fp.ps[sel], 0.0, 1.0)
+            ka, kb = kst[r0], kst[r1]
+            x = xk[ka:kb]
+            Cb = C[:, ka:kb]
+            ki = flat.interval_runs(x, kst[r0 : r1 + 1] - ka, s, pst[r0 : r1 + 1] - pst[r0])  # in the range's knots
+            d = s - x.take(ki)
+            del s
+            idx = np.concatenate([np.arange(r.first, r.last + 1) for r in rs[r0:r1]])  # the points' rows of Q
+            p1 = np.empty(d.size)
+            for a in range(0, d.size, TCP_SPEED_BLOCK):  # one long run: its points in blocks too
+                b = min(d.size, a + TCP_SPEED_BLOCK)
+                k_, d_ = ki[a:b], d[a:b]
+                q1 = np.empty((n, b - a))  # eval_pieces of order 1, one row per joint
+                for c in range(n):
+                    v = q1[c]
+                    np.multiply(Cb[0, :, c].take(k_), 3.0, out=v)
+                    v *= d_
+                    v += 2.0 * Cb[1, :, c].take(k_)
+                    v *= d_
+                    v += Cb[2, :, c].take(k_)
+                p1[a:b] = kernels.tcp_speed(robot, Q[idx[a:b]].T, q1, rs[0].tool_t)
+            p1 *= fp.sd[sel]
+            p1 /= 1000.0
+            _assign_in_order(prof_v, idx, p1)
 
 
 def _achievable_all(cp: list[tuple[int, _Run]], fp: _FlatPoints, V, tcp_margin, achievable: np.ndarray, limited: np.ndarray) -> None:
@@ -875,11 +940,15 @@ def _achievable_all(cp: list[tuple[int, _Run]], fp: _FlatPoints, V, tcp_margin, 
     nxt = np.ones(ps.size, bool)
     nxt[pst[:-1]] = False  # every point but a run's first: its motion
     pos = np.flatnonzero(nxt)
-    vj = np.minimum(res[pos], np.minimum(at_pts[pos], at_pts[pos - 1]))
+    del nxt
     first = np.array([run.first for _, run in cp], np.int64)
-    rid = flat.run_ids(pst)[pos]
-    gidx = pos - pst[rid] + first[rid]  # the global point of every motion
-    prog = V[gidx]
-    lim = vj < prog * (1.0 - tcp_margin) * (1.0 - 1e-6)
-    achievable[gidx] = np.where(lim, vj, prog)
-    limited[gidx] = lim
+    rid_all = flat.run_ids(pst)
+    for a in range(0, pos.size, TCP_SPEED_BLOCK):  # elementwise: blocks give the same values
+        pb = pos[a : a + TCP_SPEED_BLOCK]
+        vj = np.minimum(res[pb], np.minimum(at_pts[pb], at_pts[pb - 1]))
+        rid = rid_all[pb]
+        gidx = pb - pst[rid] + first[rid]  # the global point of every motion
+        prog = V[gidx]
+        lim = vj < prog * (1.0 - tcp_margin) * (1.0 - 1e-6)
+        achievable[gidx] = np.where(lim, vj, prog)
+        limited[gidx] = lim
