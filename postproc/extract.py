@@ -89,8 +89,12 @@ class _Symbols:
                     self.points.setdefault(st.target, (st.value, prog, st.span, ""))
 
 
-def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
+def extract(programs: list[Program], cell: Cell, robot, *, flange_poses: bool = True) -> Toolpath:
     """The Toolpath of ``programs[0]`` (the .src); ``programs[1:]`` (its .dat) hold declarations.
+
+    ``flange_poses=False`` leaves ``flange2robot`` out (a (0, 4, 4) array) for a caller that
+    computes the poses of a few rows at a time with :func:`flange_rows` (verify: no (N, 4, 4)
+    array on a long program).
 
     Raises InputError (exit 2) for targets that cannot be resolved, frames nobody gave,
     numbers that are not finite, and a .dat whose DEFDAT does not match the DEF.
@@ -141,17 +145,16 @@ def extract(programs: list[Program], cell: Cell, robot) -> Toolpath:
             del parts
         n = len(cols["line"])
     del chunks
-    flange = _flange_poses(cols, tools, bases, robot)
     cart = np.isnan(cols["joint_target"][:, 0])
     if cell.external_axes and n:
         from postproc import external
 
         for line, message in external.check_values(cell.external_axes, cols["external"], cols["line"], cart):
             raise InputError(message, ErrorSpan(src.path, line, 1, line_text(src.text, line)))
-        for lo in range(0, n, CHUNK_POINTS):
-            idx = lo + np.flatnonzero(cart[lo : lo + CHUNK_POINTS])
-            if idx.size:
-                flange[idx] = external.place(cell.external_axes, flange[idx], cols["external"][idx])
+    if flange_poses:
+        flange = _flange_poses(cols, tools, bases, robot, tuple(cell.external_axes))
+    else:
+        flange = np.zeros((0, 4, 4))  # not computed: any use fails on its shape
     return Toolpath(
         line=cols["line"],
         kind=cols["kind"],
@@ -212,30 +215,59 @@ def _constant(value, n: int, dtype=np.float64, width: int | None = None) -> np.n
     return np.broadcast_to(np.asarray(value, dtype=dtype), (n,) if width is None else (n, width))
 
 
-def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[Frame], robot) -> np.ndarray:
-    """flange2robot (N, 4, 4) mm: ``BASE · target · TOOL⁻¹`` for Cartesian targets, FK for
-    joint targets; in chunks, one matrix product per (BASE, TOOL) pair in each."""
+def _flange_poses(cols: dict[str, np.ndarray], tools: list[Frame], bases: list[Frame], robot, external_axes: tuple = ()) -> np.ndarray:
+    """flange2robot (N, 4, 4) mm: ``BASE · target · TOOL⁻¹`` for Cartesian targets (placed on
+    the external axes' carriage where the cell has some), FK for joint targets; in chunks."""
     n = len(cols["line"])
     if n == 0:
         return np.full((n, 4, 4), np.nan)
     # a long path in two halves, one in a forked child writing into shared memory
     flange = forked.empty((n, 4, 4), shared=forked.splits(n))
-    tool_inv = invert_transforms(np.stack([pose_from_xyzabc(f.as_array()) for f in tools])) if tools else np.zeros((0, 4, 4))
-    base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
-    joint = ~np.isnan(cols["joint_target"][:, 0])
+    stacks = _frame_stacks(tools, bases)
 
     def poses(first: int, stop: int) -> None:
         for lo in range(first, stop, CHUNK_POINTS):
             hi = min(lo + CHUNK_POINTS, stop)
-            idx = lo + np.flatnonzero(~joint[lo:hi])
-            if idx.size:
-                flange[idx] = framed(base_T, cols["base_id"][idx], pose_from_xyzabc(cols["target"][idx]), tool_inv, cols["tool_id"][idx])
-            idx = lo + np.flatnonzero(joint[lo:hi])
-            if idx.size:
-                flange[idx] = robot.fk(cols["joint_target"][idx])
+            flange[lo:hi] = _poses(cols, np.arange(lo, hi), stacks, robot, external_axes)
 
     forked.split(poses, n)
     return flange
+
+
+def flange_rows(toolpath: Toolpath, robot, rows: np.ndarray) -> np.ndarray:
+    """flange2robot (M, 4, 4) mm of the toolpath's ``rows`` (M,), computed as :func:`extract`
+    computes them (the same values to the bit)."""
+    cols = {"target": toolpath.target, "joint_target": toolpath.joint_target, "base_id": toolpath.base_id,
+            "tool_id": toolpath.tool_id, "external": toolpath.external}
+    stacks = _frame_stacks(list(toolpath.tools), list(toolpath.bases))
+    return _poses(cols, np.asarray(rows, dtype=np.int64), stacks, robot, toolpath.external_axes)
+
+
+def _frame_stacks(tools: list[Frame], bases: list[Frame]) -> tuple[np.ndarray, np.ndarray]:
+    """(BASE poses (B, 4, 4), TOOL⁻¹ (T, 4, 4)) of the frames, mm."""
+    tool_inv = invert_transforms(np.stack([pose_from_xyzabc(f.as_array()) for f in tools])) if tools else np.zeros((0, 4, 4))
+    base_T = np.stack([pose_from_xyzabc(f.as_array()) for f in bases]) if bases else np.zeros((0, 4, 4))
+    return base_T, tool_inv
+
+
+def _poses(cols, rows: np.ndarray, stacks, robot, external_axes: tuple) -> np.ndarray:
+    """flange2robot of ``rows``: one matrix product per (BASE, TOOL) pair for the Cartesian
+    ones, then their placement on the external axes; FK for the joint ones."""
+    base_T, tool_inv = stacks
+    out = np.empty((rows.size, 4, 4))
+    joint = ~np.isnan(cols["joint_target"][rows, 0])
+    c = np.flatnonzero(~joint)
+    if c.size:
+        idx = rows[c]
+        out[c] = framed(base_T, cols["base_id"][idx], pose_from_xyzabc(cols["target"][idx]), tool_inv, cols["tool_id"][idx])
+        if external_axes:
+            from postproc import external
+
+            out[c] = external.place(external_axes, out[c], cols["external"][idx])
+    j = np.flatnonzero(joint)
+    if j.size:
+        out[j] = robot.fk(cols["joint_target"][rows[j]])
+    return out
 
 
 _COLUMNS = {

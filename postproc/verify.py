@@ -24,7 +24,7 @@ import numpy as np
 from postproc import forked
 from postproc.cell import Cell
 from postproc.configure import Problem
-from postproc.extract import extract
+from postproc.extract import extract, flange_rows
 from postproc.krl import parse_bytes
 from postproc.sampling import interior_samples, sample_flanges
 from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNREACHABLE
@@ -68,7 +68,8 @@ def verify(
     problems: list[Problem] = []
     try:
         programs = [parse_bytes(data, path) for path, data in emitted]
-        tp = extract(programs, cell, robot)
+        # the flange poses are computed chunk by chunk below (no (N, 4, 4) array)
+        tp = extract(programs, cell, robot, flange_poses=False)
         del programs  # the re-read text and table are not needed past extract (memory)
         forked.trim_heap()
     except Exception as exc:  # noqa: BLE001 - whatever breaks, the output is not safe
@@ -85,25 +86,29 @@ def verify(
             first = int(idx[0])
             problems.append(Problem(int(source_lines[first]), flag, f"verification: {text} ({idx.size} motions, first at output line {int(tp.line[first])})", True))
 
-    # the written targets reach the intended flange poses
-    dp = np.linalg.norm(tp.flange2robot[:, :3, 3] - expected_flange[:, :3, 3], axis=1)
-    da = _rotation_angle(tp.flange2robot[:, :3, :3], expected_flange[:, :3, :3])
-    report(~(dp <= settings.pos_tol_mm), FLAG_VERIFY, f"a written target is off the intended pose by more than {settings.pos_tol_mm} mm")
-    report(~(da <= settings.rot_tol_rad), FLAG_VERIFY, f"a written orientation is off the intended one by more than {settings.rot_tol_rad} rad")
-
-    # the nominal IK of the written targets gives the chosen joints
-    # the written targets solved in two halves on a long program, one in a forked child
+    # per chunk of the written targets: their flange poses against the intended ones, and
+    # their nominal IK against the chosen joints; in two halves on a long program, one in a
+    # forked child
     joint = tp.is_joint
-    cart = np.flatnonzero(~joint)
-    q = forked.full((n, robot.n_axes), np.nan, shared=forked.splits(cart.size))
+    shared = forked.splits(n)
+    q = forked.full((n, robot.n_axes), np.nan, shared=shared)
+    dp = forked.empty(n, shared=shared)
+    da = forked.empty(n, shared=shared)
     q[joint] = tp.joint_target[joint][:, : robot.n_axes]
     ptp_all = ~tp.continuous
     ptp_all[0] = True
 
     def solve(first: int, stop: int) -> None:
         for lo in range(first, stop, CHUNK_POINTS):  # bounded work arrays on long programs
-            part = cart[lo : min(lo + CHUNK_POINTS, stop)]
-            sol = robot.ik(tp.flange2robot[part])  # (M, B, n)
+            hi = min(lo + CHUNK_POINTS, stop)
+            flange = flange_rows(tp, robot, np.arange(lo, hi))
+            dp[lo:hi] = np.linalg.norm(flange[:, :3, 3] - expected_flange[lo:hi, :3, 3], axis=1)
+            da[lo:hi] = _rotation_angle(flange[:, :3, :3], expected_flange[lo:hi, :3, :3])
+            at = np.flatnonzero(~joint[lo:hi])
+            if at.size == 0:
+                continue
+            part = lo + at
+            sol = robot.ik(flange[at])  # (M, B, n)
             ptp_sel = ptp_all[part]
             # PTP: S and T as written select the solution (the controller's rule)
             ptp_idx = part[ptp_sel]
@@ -125,7 +130,10 @@ def verify(
             if cont_idx.size:
                 q[cont_idx] = _nearest(sol[~ptp_sel], expected_joints[cont_idx - 1])
 
-    forked.split(solve, cart.size)
+    forked.split(solve, n)
+    # the written targets reach the intended flange poses
+    report(~(dp <= settings.pos_tol_mm), FLAG_VERIFY, f"a written target is off the intended pose by more than {settings.pos_tol_mm} mm")
+    report(~(da <= settings.rot_tol_rad), FLAG_VERIFY, f"a written orientation is off the intended one by more than {settings.rot_tol_rad} rad")
     # continuous motions longer than one sample step: the controller passes the samples in
     # between; follow them, each time the solution nearest to the previous sample, to the end
     seg_of, T_base, frac = interior_samples(tp, settings.sample_mm, settings.sample_deg)
@@ -142,7 +150,7 @@ def verify(
             qk = _nearest(robot.ik(flange_s[sel]), current[li])
             along_step[li] = np.fmax(along_step[li], np.abs(qk - current[li]).max(axis=1))
             current[li] = qk
-        q_end = _nearest(robot.ik(tp.flange2robot[long_motion]), current)
+        q_end = _nearest(robot.ik(flange_rows(tp, robot, long_motion)), current)
         along_step = np.fmax(along_step, np.abs(q_end - current).max(axis=1))
         along_step[np.isnan(current).any(axis=1)] = np.inf
         q[long_motion] = q_end

@@ -109,3 +109,37 @@ def test_table_rows_that_give_every_field() -> None:
     np.testing.assert_array_equal(table.flange2robot, statements.flange2robot)
     assert np.isnan(table.target[[0, 9, 11]]).all() and np.isfinite(table.target[1:9]).all()
     assert table.target[12, 0] == 1405.0  # relative to the last Cartesian target, across the axis row
+
+
+def test_flange_rows_give_extracts_poses_bit_for_bit() -> None:
+    """verify computes the written targets' flange poses a chunk at a time (flange_rows on a
+    toolpath extracted with flange_poses=False): the same values as extract's own, with two
+    tools, two bases, joint targets, and a track and a turntable carrying the targets."""
+    from postproc.external import parse_external_axes
+    from postproc.extract import flange_rows
+    from postproc.krl import parse_text
+
+    lines = ["DEF p()", "$BASE = {X 0, Y 0, Z 0, A 0, B 0, C 0}", "$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}",
+             "PTP {A1 0, A2 -90, A3 90, A4 0, A5 10, A6 0, E1 100, E2 0}"]
+    for k in range(40):
+        if k == 20:
+            lines += ["$TOOL = {X 250, Y 10, Z 40, A 5, B 0, C 0}", "$BASE = {X 100, Y -50, Z 20, A 10, B 0, C 0}",
+                      "PTP {A1 5, A2 -80, A3 85, A4 1, A5 20, A6 3, E1 150, E2 5}"]
+        lines.append(f"LIN {{X {1500 + 3 * k}, Y {k * 2.5}, Z 900, A {k * 0.5}, B 90, C 0, E1 {100 + k}, E2 {k * 0.25}}} C_DIS")
+    lines.append("END")
+    axes = tuple(parse_external_axes(
+        [{"kind": "track", "e": 1, "direction": [1, 0, 0], "limits": [0, 4000], "speed": 1500, "accel": 2000},
+         {"kind": "turntable", "e": 2, "point": [2300, 0, 0], "axis": [0, 0, 1], "limits": [-360, 360], "speed": 90, "accel": 180}],
+        "cell"))
+    program = parse_text("\n".join(lines) + "\n", "p.src")
+    robot = load_robot("kuka_kr210_2")
+    cell = pipeline.make_cell(external_axes=axes)
+    full = extract([program], cell, robot)
+    lean = extract([program], cell, robot, flange_poses=False)
+    assert lean.flange2robot.shape == (0, 4, 4) and len(lean) == len(full) == 42
+    assert np.isfinite(full.flange2robot).all()
+    rng = np.random.default_rng(3)
+    for rows in (np.arange(len(full)), np.sort(rng.choice(len(full), 17, replace=False)), np.array([0, 21]), np.zeros(0, np.int64)):
+        got = flange_rows(lean, robot, rows)
+        assert got.shape == (rows.size, 4, 4)
+        assert got.tobytes() == full.flange2robot[rows].tobytes()
