@@ -461,7 +461,8 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
     kinds = t.kind[sl]
     rel = np.isin(kinds, [MOTION_KINDS.index(k) for k in ("PTP_REL", "LIN_REL", "SPTP_REL", "SLIN_REL")])
     target = None
-    joint = np.full((n, 6), np.nan)
+    # a chunk without axis targets (a CAM run) has no joint rows: one broadcast row of NaN
+    joint = np.full((n, 6), np.nan) if axis.any() else _constant(np.nan, n, width=6)
     if axis.any():
         if rel[axis].any():
             r = int(np.flatnonzero(axis & rel)[0])

@@ -43,7 +43,10 @@ def scan(text: str, line_scanner):
 
     if len(text) <= CHUNK_CHARS * 3:
         return _scan_chunk(text, line_scanner)
-    if not text.isascii():
+    from postproc.krl.textindex import ascii_index
+
+    whole = ascii_index(text)  # the text's bytes (cached: the later scans of the parse read them too)
+    if whole is None:
         return None
     bounds = []
     pos = 0
@@ -53,30 +56,63 @@ def scan(text: str, line_scanner):
         stop = n if cut < 0 else cut + 1
         bounds.append((pos, stop))
         pos = stop
-    scanned = _scan_in_workers(text, bounds, line_scanner)
+    scanned = _scan_in_workers(text, bounds, line_scanner, whole)
     if scanned is None:
-        scanned = [_scan_chunk(text[a:b], line_scanner) for a, b in bounds]
-    if any(chunk is None for chunk in scanned):  # pragma: no cover - an ASCII chunk of an ASCII text
-        return None
-    parts = [(a, chunk) for (a, _), chunk in zip(bounds, scanned)]
-    # offsets shifted with numpy; arrays, not lists (a Python int per line was most of the peak)
-    starts = np.concatenate([np.asarray(c.line_starts, dtype=np.int64) + off for off, c in parts])
-    ends = np.concatenate([np.asarray(c.line_ends, dtype=np.int64) + off for off, c in parts])
-    columns = {}
-    for k in list(parts[0][1].columns):  # column by column, the chunks' copies dropped at once
-        pieces = [c.columns.pop(k) for _, c in parts]
-        if k in ("start", "end"):
-            pieces = [v + off for (off, _), v in zip(parts, pieces)]
-        columns[k] = np.concatenate(pieces)
-        del pieces
-    return FastLines(starts, ends, range(starts.size), columns)
+        scanned = (_scan_chunk(text[a:b], line_scanner, _chunk_index(whole, a, b)) for a, b in bounds)
+    table = _Columns(text.count("{"))  # every motion line has a brace: an upper bound of the rows
+    starts, ends = [], []
+    for (offset, _), chunk in zip(bounds, scanned):
+        if chunk is None:  # pragma: no cover - an ASCII chunk of an ASCII text
+            return None
+        # offsets shifted with numpy; arrays, not lists (a Python int per line was most of the peak)
+        starts.append(np.asarray(chunk.line_starts, dtype=np.int64) + offset)
+        ends.append(np.asarray(chunk.line_ends, dtype=np.int64) + offset)
+        table.add(chunk.columns, offset)
+        del chunk
+    line_starts = np.concatenate(starts)
+    return FastLines(line_starts, np.concatenate(ends), range(line_starts.size), table.columns())
+
+
+class _Columns:
+    """The chunks' MotionTable columns written one after the other into arrays made once for
+    ``capacity`` rows (a bound: the untouched rows are never resident), so that the chunks'
+    own columns can go as each is copied in, rather than all of them and their concatenation
+    being held at once. A chunk that does not fit (more rows, another dtype) makes the
+    arrays grow or change type as ``np.concatenate`` would."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self.filled = 0
+        self.arrays: dict[str, np.ndarray] | None = None
+
+    def add(self, columns: dict[str, np.ndarray], offset: int) -> None:
+        m = len(columns["start"])
+        if self.arrays is None:
+            self.arrays = {k: np.empty((max(self.capacity, m),) + v.shape[1:], dtype=v.dtype) for k, v in columns.items()}
+        a, b = self.filled, self.filled + m
+        for k in list(columns):
+            v = columns.pop(k)
+            if k in ("start", "end"):
+                v = v + offset
+            out = self.arrays[k]
+            if out.dtype != np.result_type(out.dtype, v.dtype) or b > out.shape[0]:
+                grown = np.empty((max(b, 2 * out.shape[0]),) + out.shape[1:], dtype=np.result_type(out.dtype, v.dtype))
+                grown[:a] = out[:a]
+                self.arrays[k] = out = grown
+            out[a:b] = v
+        self.filled = b
+
+    def columns(self) -> dict[str, np.ndarray]:
+        if self.arrays is None:
+            return _empty_columns()
+        return {k: v[: self.filled] for k, v in self.arrays.items()}
 
 
 WORKERS = 2  # processes that scan the chunks of a large text (this project's machines have 2 cores)
 _SHARED: dict = {}
 
 
-def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner):
+def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner, whole):
     """The chunks scanned by WORKERS forked processes (the text is inherited, not copied), or
     None where that is not safe or not worth it: a single chunk, or no free second core
     (``forked.core_free``: one core, other threads running, no fork on this platform,
@@ -87,13 +123,24 @@ def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner):
 
     if len(bounds) < 2 or not forked.core_free():
         return None
-    workers = min(WORKERS, len(bounds))
-    _SHARED["text"], _SHARED["scanner"] = text, line_scanner
+    return _worker_results(mp, text, bounds, line_scanner, whole)
+
+
+def _worker_results(mp, text: str, bounds: list[tuple[int, int]], line_scanner, whole):
+    """The chunks' results in order, each as soon as it is in (the caller copies it and lets it
+    go); scanned here where no process is to be had."""
+    _SHARED["text"], _SHARED["scanner"], _SHARED["index"] = text, line_scanner, whole
     try:
-        with mp.get_context("fork").Pool(workers) as pool:
-            return pool.map(_scan_bounds, bounds, chunksize=1)
-    except OSError:  # no processes to be had: scan here
-        return None
+        try:
+            pool = mp.get_context("fork").Pool(min(WORKERS, len(bounds)))
+        except OSError:  # no processes to be had: scan here
+            pool = None
+        if pool is None:
+            for a, b in bounds:
+                yield _scan_chunk(text[a:b], line_scanner, _chunk_index(whole, a, b))
+            return
+        with pool:
+            yield from pool.imap(_scan_bounds, bounds, chunksize=1)
     finally:
         _SHARED.clear()
 
@@ -103,22 +150,32 @@ def _scan_bounds(bound: tuple[int, int]):
     from postproc.krl.fastpath import FastLines
 
     a, b = bound
-    got = _scan_chunk(_SHARED["text"][a:b], _SHARED["scanner"])
+    got = _scan_chunk(_SHARED["text"][a:b], _SHARED["scanner"], _chunk_index(_SHARED["index"], a, b))
     if got is None:
         return None
     return FastLines(np.asarray(got.line_starts, dtype=np.int64), np.asarray(got.line_ends, dtype=np.int64), range(0), got.columns)
 
 
-def _scan_chunk(text: str, line_scanner):
+def _chunk_index(index: tuple[np.ndarray, np.ndarray], a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """The text index (bytes, newline positions) of chars [a, b) of a text, from the whole
+    text's: a view of its bytes, not a second encoding of the chunk."""
+    data, nl = index
+    lo, hi = np.searchsorted(nl, [a, b])
+    return data[a:b], nl[lo:hi] - a
+
+
+def _scan_chunk(text: str, line_scanner, index: tuple[np.ndarray, np.ndarray] | None = None):
     """``scan`` of one text (or chunk of whole lines).
 
     ``line_scanner`` is ``fastpath._scan_motions`` (the line-by-line path), used for the
-    representatives of each skeleton and for the lines this scanner declines."""
+    representatives of each skeleton and for the lines this scanner declines; ``index`` the
+    text's (bytes, newline positions) where the caller has them (:func:`_chunk_index`)."""
     from postproc.krl.fastpath import FastLines
 
     from postproc.krl.textindex import ascii_index
 
-    index = ascii_index(text)
+    if index is None:
+        index = ascii_index(text)
     if index is None:
         return None
     b, nl = index

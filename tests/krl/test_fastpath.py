@@ -186,3 +186,37 @@ def test_bulk_scanner_in_chunks_equals_one_pass(monkeypatch) -> None:
         assert list(chunked.line_starts) == list(whole.line_starts) and list(chunked.line_ends) == list(whole.line_ends)
         for key, a in whole.columns.items():
             assert np.array_equal(a, chunked.columns[key], equal_nan=a.dtype.kind == "f"), key
+
+
+def test_chunk_columns_join_as_concatenation_when_they_outgrow_the_bound() -> None:
+    """The bulk scanner copies each chunk's columns into arrays made once for an upper bound
+    of the rows; a chunk beyond the bound, or of a wider dtype, grows them: the result is the
+    concatenation either way."""
+    from postproc.krl.fastscan import _Columns, _empty_columns
+
+    rng = np.random.default_rng(5)
+
+    def chunk(m: int, wide: bool = False) -> dict:
+        cols = _empty_columns()
+        out = {}
+        for k, v in cols.items():
+            shape = (m,) + v.shape[1:]
+            dtype = np.int64 if (wide and k == "status") else v.dtype
+            out[k] = (rng.random(shape) * 100).astype(dtype)
+        return out
+
+    for capacity in (0, 3, 10, 1000):
+        parts = [chunk(0), chunk(4), chunk(0), chunk(7, wide=True), chunk(2)]
+        offsets = [0, 100, 200, 300, 400]
+        expected = {}
+        for k in parts[0]:
+            pieces = [p[k] + off if k in ("start", "end") else p[k] for p, off in zip(parts, offsets)]
+            expected[k] = np.concatenate(pieces)
+        table = _Columns(capacity)
+        for p, off in zip(parts, offsets):
+            table.add(dict(p), off)
+        got = table.columns()
+        for k, v in expected.items():
+            assert got[k].dtype == v.dtype, (capacity, k)
+            assert np.array_equal(got[k], v), (capacity, k)
+    assert _Columns(5).columns()["values"].shape == (0, _empty_columns()["values"].shape[1])
