@@ -28,7 +28,9 @@ import pytest
 from postproc.timing import flat, time_parameterize
 from postproc.timing import path as pathmod
 from tests.timing.helpers import TOOL_T, robot, spiral
-from tests.timing.test_batch import kw_of, zigzag
+from tests.timing.test_flat import (
+    _program,  # runs, a PTP, tools that change and change back
+)
 
 stage = importlib.import_module("postproc.timing.stage")
 inputs_mod = importlib.import_module("postproc.timing.inputs")
@@ -201,20 +203,6 @@ def test_run_blocks_cover_the_runs():
         assert b[0][0] == 0 and b[-1][1] == qst.size - 1
         assert all(r0 < r1 for r0, r1 in b) and all(b[i][1] == b[i + 1][0] for i in range(len(b) - 1))
     assert flat.run_blocks(np.array([0])) == [(0, 0)]
-
-
-def _program():
-    r, q, P = zigzag(rows=10)
-    n = len(q)
-    kw = kw_of(q, P, 2.0)
-    kw["vel_cp"] = np.where(np.arange(n) % 97 < 40, 2.0, 0.05)
-    kw["continuous"][n // 2] = False
-    tools = np.tile(TOOL_T, (n, 1))
-    tools[n // 3 : n // 2] += [0.0, 0.0, 5.0]
-    kw["tool_offsets"] = tools
-    T = r.fk(q)
-    kw["tcp_positions"] = T[:, :3, 3] + np.einsum("nij,nj->ni", T[:, :3, :3], tools)
-    return r, q, kw
 
 
 def _same_result(a, b):
