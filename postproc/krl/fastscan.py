@@ -58,7 +58,7 @@ def scan(text: str, line_scanner):
         pos = stop
     scanned = _scan_in_workers(text, bounds, line_scanner, whole)
     if scanned is None:
-        scanned = (_scan_chunk(text[a:b], line_scanner, _chunk_index(whole, a, b)) for a, b in bounds)
+        scanned = _scan_here(text, bounds, line_scanner, whole)
     table = _Columns(text.count("{"))  # every motion line has a brace: an upper bound of the rows
     starts, ends = [], []
     for (offset, _), chunk in zip(bounds, scanned):
@@ -113,10 +113,10 @@ _SHARED: dict = {}
 
 
 def _scan_in_workers(text: str, bounds: list[tuple[int, int]], line_scanner, whole):
-    """The chunks scanned by WORKERS forked processes (the text is inherited, not copied), or
-    None where that is not safe or not worth it: a single chunk, or no free second core
-    (``forked.core_free``: one core, other threads running, no fork on this platform,
-    ``POSTPROC_WORKERS=1``, or a stage running beside this one)."""
+    """The chunks' results, in order, from WORKERS forked processes (the text and its index are
+    inherited, not copied), or None where that is not safe or not worth it: a single chunk,
+    or no free second core (``forked.core_free``: one core, other threads running, no fork on
+    this platform, ``POSTPROC_WORKERS=1``, or a stage running beside this one)."""
     import multiprocessing as mp
 
     from postproc import forked
@@ -136,13 +136,18 @@ def _worker_results(mp, text: str, bounds: list[tuple[int, int]], line_scanner, 
         except OSError:  # no processes to be had: scan here
             pool = None
         if pool is None:
-            for a, b in bounds:
-                yield _scan_chunk(text[a:b], line_scanner, _chunk_index(whole, a, b))
+            yield from _scan_here(text, bounds, line_scanner, whole)
             return
         with pool:
             yield from pool.imap(_scan_bounds, bounds, chunksize=1)
     finally:
         _SHARED.clear()
+
+
+def _scan_here(text: str, bounds: list[tuple[int, int]], line_scanner, whole):
+    """The chunks scanned one after the other in this process, each result as it is made."""
+    for a, b in bounds:
+        yield _scan_chunk(text[a:b], line_scanner, _chunk_index(whole, a, b))
 
 
 def _scan_bounds(bound: tuple[int, int]):

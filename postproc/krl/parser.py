@@ -69,7 +69,7 @@ def parse_bytes(data: bytes, path: str = "<input>", *, use_fast_path: bool = Tru
     from postproc.krl.textindex import remember
 
     text, encoding = decode(data)
-    if use_fast_path and len(data) > 400_000:  # a long program: its bytes serve as the text's index
+    if use_fast_path:  # the fast path's scans read the file's bytes as the text's index
         remember(text, data)
     return parse_text(text, path, encoding=encoding, use_fast_path=use_fast_path)
 

@@ -19,19 +19,22 @@ def ascii_index(text: str) -> tuple[np.ndarray, np.ndarray] | None:
         return _last[1], _last[2]
     if not text.isascii():
         return None
-    b = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
-    nl = np.flatnonzero(b == 10)
-    _last = (text, b, nl)
-    return b, nl
+    return _cache(text, text.encode("ascii"))
 
 
 def remember(text: str, data: bytes) -> None:
     """Cache ``data`` as the bytes of ``text`` (an ASCII file's bytes decode to their own text):
     the index then reads the file's bytes instead of encoding a copy."""
-    global _last
     if data.isascii() and len(data) == len(text):
-        b = np.frombuffer(data, dtype=np.uint8)
-        _last = (text, b, np.flatnonzero(b == 10))
+        _cache(text, data)
+
+
+def _cache(text: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    global _last
+    b = np.frombuffer(data, dtype=np.uint8)
+    nl = np.flatnonzero(b == 10)
+    _last = (text, b, nl)
+    return b, nl
 
 
 def forget() -> None:
