@@ -430,14 +430,12 @@ def _bas_call(src: Program, st: Verbatim, state: _State, cell: Cell, symbols: _S
             state.base = _data_frame(src, st.span, "BASE_DATA", base_no, cell)
 
 
-def _check_finite(src: Program, span, values: np.ndarray, lines: np.ndarray | None = None) -> None:
+def _check_finite(src: Program, values: np.ndarray, lines: np.ndarray) -> None:
     """Target values must be finite and below MAX_COORD; ``values`` (M, 6), where NaN is a
-    field the target does not give; ``lines`` (M,)."""
+    field the target does not give; ``lines`` (M,) their source lines."""
     bad = np.abs(values) >= MAX_COORD  # inf too; NaN compares False
     if not bad.any():
         return
-    if lines is None:
-        raise _err(src, span, f"target value is not a usable number (finite, below {MAX_COORD:g})")
     row = int(np.argmax(bad.any(axis=1)))
     line = int(lines[row])
     col = line_text(src.text, line)
@@ -456,7 +454,7 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
     lines = t.line[sl].astype(np.int64)
     first_span = _row_span(src, st.first)
     tool_id, base_id = need_frames(first_span, MOTION_KINDS[int(t.kind[st.first])])
-    _check_finite(src, first_span, values, lines)
+    _check_finite(src, values, lines)
     axis = (mask & MASK_AXIS) != 0
     kinds = t.kind[sl]
     rel = np.isin(kinds, [MOTION_KINDS.index(k) for k in ("PTP_REL", "LIN_REL", "SPTP_REL", "SLIN_REL")])
