@@ -25,6 +25,7 @@ from operator import itemgetter
 
 import numpy as np
 
+from postproc.gcode import fastscan
 from postproc.gcode.ir import LINE_ORDER, TABLE_LETTERS, WordTable
 
 _NUM = r"([+-]?+(?:[0-9]++\.?+[0-9]*+|\.[0-9]++))"
@@ -77,7 +78,18 @@ def _present(col: list) -> np.ndarray:
 
 def scan(text: str, n_lines: int) -> tuple[WordTable, list[int]]:
     """``(table, slow)``: the WordTable of the plain non-blank lines and the 0-based
-    indices of the lines left to the grammar, for a text of ``n_lines`` lines."""
+    indices of the lines left to the grammar, for a text of ``n_lines`` lines.
+
+    Large texts go to the bulk scanner (``postproc.gcode.fastscan``), which gives the same."""
+    if len(text) >= fastscan.MIN_CHARS:
+        scanned = fastscan.scan(text, n_lines)
+        if scanned is not None:
+            return scanned[0], scanned[1].tolist()
+    return scan_lines(text, n_lines)
+
+
+def scan_lines(text: str, n_lines: int) -> tuple[WordTable, list[int]]:
+    """``scan`` by one regular expression over the text, every line a match."""
     letters = _letters_used(text)
     regex = line_regex(letters)
     gc_was = gc.isenabled()

@@ -75,8 +75,7 @@ def parse_bytes(data: bytes, path: str = "<input>", *, use_fast_path: bool = Tru
 
 def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use_fast_path: bool = True) -> GProgram:
     """Parse decoded G-code text. Never raises for bad lines: they become BadLine items."""
-    lines = split_lines(text)
-    n_lines = len(lines)
+    n_lines = line_count(text)
     if use_fast_path:
         table, slow = fastpath.scan(text, n_lines)
     else:
@@ -85,6 +84,7 @@ def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use
     row_lines = table.line
     row = 0
     n_rows = len(table)
+    lines = _slow_line_texts(text, slow, n_lines)
     for index in slow:
         line_no = index + 1
         if row < n_rows and row_lines[row] < line_no:
@@ -97,6 +97,27 @@ def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use
     if row < n_rows:
         items.append(Rows(row, n_rows))
     return GProgram(path, text, encoding, tuple(items), table, n_lines)
+
+
+def line_count(text: str) -> int:
+    """The number of lines (``\\n`` separated; a final line break opens no new line), as
+    ``len(split_lines(text))``."""
+    breaks = text.count("\n")
+    return breaks if breaks and text.endswith("\n") else breaks + 1
+
+
+def _slow_line_texts(text: str, slow, n_lines: int):
+    """{index: text} of the lines ``slow`` (0-based), or all lines as a list where most are
+    slow: a large program's few grammar lines are cut out of the text by the positions of
+    its line breaks, rather than splitting it into a million strings."""
+    if len(text) < fastpath.fastscan.MIN_CHARS or len(slow) * 4 > n_lines or not text.isascii():
+        return split_lines(text)
+    import numpy as np
+
+    breaks = np.flatnonzero(np.frombuffer(text.encode("ascii"), dtype=np.uint8) == 10)
+    starts = np.concatenate(([0], breaks + 1))
+    ends = np.concatenate((breaks, [len(text)]))
+    return {i: text[int(starts[i]) : int(ends[i])] for i in slow}
 
 
 def _rows_before(row_lines, start: int, line_no: int) -> int:
