@@ -7,7 +7,8 @@ replaced by ``#`` to give each line a *skeleton*; lines are grouped by skeleton 
 path (``fastpath._scan_motions`` on that line alone), which fixes for the whole group
 the motion kind, approximation, field layout and the role of each token. The numbers
 of all lines are then parsed at once: an exact integer mantissa divided by a power of
-ten, which is the correctly rounded value ``float()`` gives (mantissas up to 15 digits).
+ten, which is the correctly rounded value ``float()`` gives (``postproc.decimals``, mantissas up
+to 15 digits).
 
 Lines it is not sure of (exponents, long mantissas, S/T that are not plain integers)
 go back to the line-by-line fast path; a test proves both give the same table.
@@ -17,10 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from postproc.decimals import MAX_DIGITS, dots_in, token_values
 from postproc.krl.ir import MASK_S, MASK_T, N_SLOTS, ST_MAX
 
 MIN_LINES = 2000  # below this the line-by-line path is as fast
-MAX_DIGITS = 15
 _CLASS = np.zeros(256, dtype=np.uint8)
 _CLASS[ord("0") : ord("9") + 1] = 1
 _CLASS[ord(".")] = 2
@@ -31,7 +32,7 @@ _CLASS[ord("$")] = 4
 SKELETON_WIDTH = 128  # longer skeletons go to the line-by-line path
 
 
-CHUNK_CHARS = 8_000_000  # texts above 3 chunks are scanned in chunks: bounded work arrays, fewer page faults
+CHUNK_CHARS = 2_000_000  # texts above 3 chunks are scanned in chunks: bounded work arrays, fewer page faults
 
 
 def scan(text: str, line_scanner):
@@ -216,24 +217,13 @@ def _scan_chunk(text: str, line_scanner, index: tuple[np.ndarray, np.ndarray] | 
     before_sign = np.where(sp2 >= 0, cls[np.maximum(sp2, 0)], 0)
     has_sign = is_sign & ((before_sign & 7) == 0)
     tok_start = np.where(has_sign, starts - 1, starts)
-    isdot = (cls & 2) != 0
 
     # token content: digits and at most one dot; an exponent or a long mantissa declines the line
-    dot_pos = np.flatnonzero(isdot)
-    # dots in a token (0, 1, or 2 for "two or more", which declines it): the dots at or after
-    # its start are dot_pos[dot0], dot_pos[dot0 + 1], ...; two gathers instead of a second search
-    n_dot = np.zeros(starts.size, dtype=np.int64)
-    if dot_pos.size:
-        dot0 = np.searchsorted(dot_pos, starts)
-        last = dot_pos.size - 1
-        has1 = (dot0 <= last) & (dot_pos[np.minimum(dot0, last)] < ends)
-        has2 = has1 & (dot0 + 1 <= last) & (dot_pos[np.minimum(dot0 + 1, last)] < ends)
-        n_dot += has1
-        n_dot += has2
+    n_dot, dot_at = dots_in(b, starts, ends)
     n_dig = (ends - starts) - n_dot
     nxt = b[np.minimum(ends, n - 1)]
     exponent = ((nxt | 32) == 101) & (ends < n)
-    tok_line = np.searchsorted(line_start, tok_start, side="right") - 1
+    tok_line = np.cumsum(b == 10, dtype=np.int32)[tok_start]  # newlines before the token
     odd = (n_dig == 0) | (n_dot > 1) | (n_dig > MAX_DIGITS) | exponent
     declined_line = np.zeros(n_lines, dtype=bool)
     declined_line[tok_line[odd]] = True
@@ -274,7 +264,8 @@ def _scan_chunk(text: str, line_scanner, index: tuple[np.ndarray, np.ndarray] | 
     tok_count = np.bincount(tok_line, minlength=n_lines)
     tok_first = np.cumsum(tok_count) - tok_count
 
-    values = _token_values(b, tok_start, ends, in_tok, odd)
+    digit_at = np.flatnonzero(in_tok & (cls == 1))  # the digits of the tokens (not those of names)
+    values = token_values(b, digit_at, tok_start, ends, n_dig, dot_at, odd)
     plain_int = (n_dot == 0) & ~has_sign
 
     rows_lines: list[np.ndarray] = []
@@ -368,35 +359,6 @@ def _scan_chunk(text: str, line_scanner, index: tuple[np.ndarray, np.ndarray] | 
             for k, v in cols.items():
                 columns[k][pos] = v
     return FastLines(line_start[lines_sorted], line_end[lines_sorted], range(lines_sorted.size), columns)
-
-
-def _token_values(b: np.ndarray, tok_start: np.ndarray, ends: np.ndarray, in_tok: np.ndarray, odd: np.ndarray) -> np.ndarray:
-    """Value of every token, parsed by the C library's correctly rounded strtod (as float() is):
-    everything but the tokens is blanked and the whole buffer read at once. Odd tokens
-    (declined lines) read as 0 and come back NaN."""
-    import warnings
-
-    if tok_start.size == 0:
-        return np.zeros(0)
-    # b where in a token, else a blank: (b − 32)·in_tok + 32 in uint8 (wrapping), ten times
-    # faster than np.where with a mask
-    buf = b - np.uint8(32)
-    buf *= in_tok
-    buf += np.uint8(32)
-    if odd.any():
-        o_start, o_end = tok_start[odd], ends[odd]
-        marks = np.zeros(b.size + 1, dtype=np.int8)
-        marks[o_start] = 1
-        marks[o_end] -= 1
-        buf[np.cumsum(marks[:-1], dtype=np.int8) > 0] = 32
-        buf[o_start] = 48  # '0'
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        vals = np.fromstring(buf.tobytes(), dtype=np.float64, sep=" ")
-    if vals.size != tok_start.size:  # pragma: no cover - a token strtod could not read
-        raise ValueError("number tokens and parsed values disagree")
-    vals[odd] = np.nan
-    return vals
 
 
 def _roles(line: str, rep, rep_tok: np.ndarray):
