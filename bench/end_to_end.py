@@ -81,8 +81,7 @@ class _Stages:
 
     def __call__(self, stage: str) -> None:
         now = time.perf_counter()
-        if stage != "parse":  # convert_programs reports "parse" as it starts
-            self.times[stage] = self.times.get(stage, 0.0) + now - self.last
+        self.times[stage] = self.times.get(stage, 0.0) + now - self.last
         self.last = now
 
 
@@ -110,34 +109,27 @@ def run_one(n: int, calibration: bool, timing: bool, gcode: bool) -> dict:
     tmp.mkdir(exist_ok=True)
     settings = pl.Settings(timing=timing)
     cal = ROOT / "samples" / "calibration" / "kr210_2_geometric.toml" if calibration else None
-    t0 = time.perf_counter()
     if gcode:
-        from postproc.gcode.convert import generate_krl
-        from postproc.krl import parse_text
+        from postproc.gcode import convert_gcode
 
         src = tmp / "bench.ngc"
         if not src.exists():
             generate_gcode(n, src)
         t0 = time.perf_counter()
-        gen, _, name = generate_krl(src, "kuka_kr210_2", tool="300,0,0,0,0,0", base="2000,0,300,0,0,0")
-        t_gen = time.perf_counter() - t0
-        t = time.perf_counter()
-        programs = [parse_text(gen.src, str(tmp / f"{name}.src"))]
-        if gen.dat is not None:
-            programs.append(parse_text(gen.dat, str(tmp / f"{name}.dat")))
-        times = {"gcode": t_gen, "parse": time.perf_counter() - t}
+        stages = _Stages()  # "gcode": G-code to KRL, "parse": the KRL parse, then the pipeline's stages
+        result = convert_gcode(src, "kuka_kr210_2", tool="300,0,0,0,0,0", base="2000,0,300,0,0,0", outdir=tmp / "out",
+                               force=True, settings=settings, calibration=cal, progress=stages)
     else:
         src = tmp / "bench.src"
         if not src.exists():
             generate(n, src)
         t0 = time.perf_counter()
+        stages = _Stages()  # "parse": loading the program (convert_programs reports it as it starts)
         programs = pl.load_programs(src)
-        times = {"parse": time.perf_counter() - t0}
-    stages = _Stages()
-    result = pl.convert_programs(programs, "kuka_kr210_2", outdir=tmp / "out", force=True, settings=settings,
-                                 calibration=cal, progress=stages, source_path=str(src))
+        result = pl.convert_programs(programs, "kuka_kr210_2", outdir=tmp / "out", force=True, settings=settings,
+                                     calibration=cal, progress=stages, source_path=str(src))
     total = time.perf_counter() - t0
-    times.update(stages.times)
+    times = dict(stages.times)
     if "configure" in times and calibration:
         times["configure+compensate"] = times.pop("configure")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024

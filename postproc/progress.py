@@ -19,6 +19,9 @@ def stage_bar(name: str, enabled: bool) -> Callable[[str], None] | None:
     seen: set[str] = set()
 
     def step(stage: str) -> None:
+        if stage not in STAGES:  # a front end's own step (G-code to KRL): shown, not counted
+            bar.set_postfix_str(stage)
+            return
         if stage in seen:
             return
         seen.add(stage)

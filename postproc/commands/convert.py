@@ -143,10 +143,6 @@ def result_json(result) -> dict:
 _DEF_NAME = re.compile(rb"^\s*(?:GLOBAL\s+)?DEF\s+([A-Za-z_$][A-Za-z0-9_$]*)", re.IGNORECASE | re.MULTILINE)
 
 
-_GCODE_PASS = ("tool", "base", "config", "outdir", "report", "settings", "write", "force", "max_lines", "max_bytes",
-               "external_axes")
-_KRL_ONLY = ("gcode",)
-
 
 def _convert_one(path: str, opts: dict):
     robot = opts["robot"]
@@ -159,7 +155,7 @@ def _convert_one(path: str, opts: dict):
 
             g = {k: v for k, v in opts.get("gcode", {}).items() if v is not None}
             machine = g.pop("machine", None)
-            return convert_gcode(path, robot, machine=machine, **{k: opts[k] for k in _GCODE_PASS if k in opts}, **g)
+            return convert_gcode(path, robot, machine=machine, **rest, **g)  # every pipeline option, as for KRL
     if path == "-":
         data = sys.stdin.buffer.read()
         m = _DEF_NAME.search(data)

@@ -195,12 +195,24 @@ def convert_gcode(
     max_lines: int | None = None,
     max_bytes: int | None = None,
     external_axes=(),
+    progress=None,
+    calibration=None,
+    max_correction_mm: float = 5.0,
+    extrapolate: str | None = None,
+    cal_orientation: str = "refuse",
+    geometry=None,
+    clearance_mm: float = 5.0,
+    allow_collisions: bool = False,
+    trajectory=None,
+    trajectory_rate_hz: float = 250.0,
     **gcode_options,
 ):
     """Convert a G-code file to KRL: ``postproc.pipeline.ConvertResult`` (see module docstring).
 
     ``external_axes``: the cell's linear track and turntables (postproc.external); the
-    machine definition maps G-code words to them (``[[external]]``, docs/gcode.md).
+    machine definition maps G-code words to them (``[[external]]``, docs/gcode.md). The
+    calibration, collision, trajectory and ``progress`` options are those of
+    ``postproc.pipeline.convert_programs`` (``progress`` is told ``"gcode"`` once the KRL is made).
     Raises InputError (exit 2) for what cannot be read or interpreted, with file:line:col."""
     from postproc.kinematics import Robot, load_robot
     from postproc.krl import parse_text
@@ -208,22 +220,30 @@ def convert_gcode(
 
     settings = settings or Settings()
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
-    gen, _tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, external_axes=external_axes,
-                                  **gcode_options)
+    gen, tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, external_axes=external_axes,
+                                 **gcode_options)
+    del tp  # the interpreted G-code is not needed any more: its arrays would stay through the conversion
+    if progress is not None:
+        progress("gcode")
     programs = [parse_text(gen.src, f"{name}.src")]
     if gen.dat is not None:
         programs.append(parse_text(gen.dat, f"{name}.dat"))
+    line_map = np.asarray(gen.line_map, dtype=np.int64)  # G-code line of each KRL line (0: written by postproc)
+    del gen  # its texts are the programs' own; a tuple of a million ints is not
     result = convert_programs(
         programs, robot_model, tool=None, base=None, config=config, outdir=outdir, report=None,
         settings=settings, write=write, force=force, source_path=str(path), input_paths=(str(path),),
-        max_lines=max_lines, max_bytes=max_bytes, external_axes=external_axes,
+        max_lines=max_lines, max_bytes=max_bytes, external_axes=external_axes, progress=progress,
+        calibration=calibration, max_correction_mm=max_correction_mm, extrapolate=extrapolate,
+        cal_orientation=cal_orientation, geometry=geometry, clearance_mm=clearance_mm,
+        allow_collisions=allow_collisions, trajectory=trajectory, trajectory_rate_hz=trajectory_rate_hz,
     )
     problems = []
     for p in result.problems:
-        if not 1 <= p.line <= len(gen.line_map):
+        if not 1 <= p.line <= line_map.size:
             problems.append(p)  # about the whole program
             continue
-        gline = gen.line_map[p.line - 1]
+        gline = int(line_map[p.line - 1])
         where = f"KRL line {p.line}" + ("" if gline else ", written by postproc")
         problems.append(dataclasses.replace(p, line=gline or p.line, message=f"{p.message} ({where})"))
     problems.sort(key=lambda p: (p.line, not p.error, p.flag))

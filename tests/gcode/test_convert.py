@@ -103,3 +103,34 @@ def test_is_gcode(tmp_path: Path) -> None:
         assert is_gcode(path), path.name
     for path in (CORPUS / "krl").iterdir():
         assert not is_gcode(path), path.name
+
+
+def test_cli_passes_calibration_geometry_and_trajectory_to_gcode(tmp_path: Path) -> None:
+    """Every pipeline option of ``convert`` reaches a G-code conversion as it reaches a KRL
+    one: the compensated program is the one the generated KRL gives with the calibration."""
+    from postproc.cli import main
+    from postproc.krl import parse_text
+    from postproc.pipeline import convert_programs
+
+    cal = ROOT / "samples" / "calibration" / "kr210_2_geometric.toml"
+    out, report, traj = tmp_path / "out", tmp_path / "r.json", tmp_path / "t.csv"
+    code = main(["convert", str(SAMPLE), "--robot", ROBOT, "--tool", TOOL, "--base", BASE, "--calibration", str(cal),
+                 "--trajectory", str(traj), "--report", str(report), "-o", str(out), "-q"])
+    assert code == 0
+    doc = json.loads(report.read_text())
+    assert doc["calibration"] == str(cal)
+    assert traj.exists() and traj.stat().st_size > 0
+    gen, _, name = generate_krl(SAMPLE, ROBOT, tool=TOOL, base=BASE)
+    expected = convert_programs([parse_text(gen.src, f"{name}.src")], ROBOT, outdir=tmp_path / "ref", calibration=cal,
+                                source_path=str(SAMPLE), input_paths=(str(SAMPLE),))
+    assert expected.status == "written"
+    assert (out / "demo_part.src").read_bytes() == (tmp_path / "ref" / "demo_part.src").read_bytes()
+    plain = convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / "plain")
+    assert plain.status == "written"
+    assert (tmp_path / "plain" / "demo_part.src").read_bytes() != (out / "demo_part.src").read_bytes()
+
+
+def test_progress_hears_the_gcode_step_then_the_pipeline(tmp_path: Path) -> None:
+    heard: list[str] = []
+    convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / "out", progress=heard.append)
+    assert heard[:2] == ["gcode", "parse"] and heard[-1] == "write"
