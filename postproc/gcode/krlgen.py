@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import re
 import unicodedata
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +44,7 @@ from postproc.gcode import arcs
 from postproc.gcode.machine import THREE_AXIS, Machine, external_values, tool_in_workpiece
 from postproc.gcode.toolpath import GcodeToolpath
 from postproc.kinematics.frames import pose_from_xyzabc, xyzabc_from_pose
+from postproc.krl.bulkedit import _D4, _EXACT  # the number formatter's digit table and exact bound
 
 KRL_NAME_MAX = 24
 
@@ -85,13 +87,66 @@ class KrlOptions:
     source_lines: int = 0
 
 
+class LineMap(Sequence):
+    """For each .src line the G-code line it came from (0: none): a read-only sequence of
+    Python ints held as one int64 array (a million-line program needs no million int objects).
+
+    Indexing gives an ``int``, iterating and ``list()`` give ``int``s, a slice a ``LineMap``;
+    it compares equal to a tuple or list of the same numbers."""
+
+    __slots__ = ("_lines",)
+
+    def __init__(self, lines) -> None:
+        arr = np.array(lines, dtype=np.int64)  # a private copy: nobody else can change it
+        arr.setflags(write=False)
+        self._lines = arr
+
+    @classmethod
+    def _of(cls, lines: np.ndarray) -> LineMap:
+        """A LineMap that takes over the int64 array ``lines`` (no copy)."""
+        out = cls.__new__(cls)
+        lines.setflags(write=False)
+        out._lines = lines
+        return out
+
+    def __len__(self) -> int:
+        return int(self._lines.shape[0])
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return LineMap(self._lines[index])
+        return int(self._lines[index])
+
+    def __iter__(self):
+        return iter(self._lines.tolist())
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, LineMap):
+            return bool(np.array_equal(self._lines, other._lines))
+        if isinstance(other, (tuple, list)):
+            return len(other) == len(self) and self._lines.tolist() == list(other)
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._lines.tolist()))
+
+    def __repr__(self) -> str:
+        return f"LineMap({self._lines.tolist()!r})"
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        return self._lines if dtype is None else self._lines.astype(dtype)
+
+    def __reduce__(self):
+        return (LineMap, (self._lines,))
+
+
 @dataclass(frozen=True)
 class Generated:
     """The KRL text, and for each .src line the G-code line it came from (0: none)."""
 
     src: str
     dat: str | None
-    line_map: tuple[int, ...]
+    line_map: Sequence[int]  # a LineMap from ``generate``; any sequence of ints is accepted
 
 
 def krl_name(stem: str) -> str:
@@ -168,12 +223,14 @@ def _expand(tp: GcodeToolpath, opts: KrlOptions, rapid_ptp: bool, ext_end: np.nd
     frac_end = k / pieces[src]
     frac_mid = (k - 0.5) / pieces[src]
     arc_rows = is_arc[src]
-    end = tp.end[src].copy()
-    aux = np.full((total, 6), np.nan)
+    end = tp.end[src]  # fancy indexing: already a copy
+    # auxiliary points only where CIRC pieces come: else a read-only NaN view, no memory
+    has_aux = bool(arc_rows.any()) and opts.arcs != "lin"
+    aux = np.full((total, 6), np.nan) if has_aux else np.broadcast_to(np.full(6, np.nan), (total, 6))
     ext = ext_aux = None
     if ext_end is not None:
-        ext = ext_end[src].copy()
-        ext_aux = np.full((total, 6), np.nan)
+        ext = ext_end[src]
+        ext_aux = np.full((total, 6), np.nan) if arc_rows.any() else np.broadcast_to(np.full(6, np.nan), (total, 6))
     if arc_rows.any():
         r = np.flatnonzero(arc_rows)
         g = src[r]
@@ -267,11 +324,12 @@ def _targets(moves: _Moves, machine: Machine, orientation, base_xyzabc=None, tur
         return xyzabc_from_pose(T)
 
     target = frames(moves.end, moves.vector, moves.ext)
-    aux = np.full_like(target, np.nan)
     circ = moves.kind == 2
-    if circ.any():
-        aux[circ] = frames(moves.aux[circ], moves.vector[circ] if moves.vector is not None else None,
-                           moves.ext_aux[circ] if moves.ext_aux is not None else None)
+    if not circ.any():  # no auxiliary points: a read-only NaN view, no memory
+        return target, np.broadcast_to(np.full(6, np.nan), target.shape)
+    aux = np.full_like(target, np.nan)
+    aux[circ] = frames(moves.aux[circ], moves.vector[circ] if moves.vector is not None else None,
+                       moves.ext_aux[circ] if moves.ext_aux is not None else None)
     return target, aux
 
 
@@ -288,6 +346,27 @@ def _format_mline(template: str, values: dict) -> str:
         return f"{v:g}" if not float(v).is_integer() else str(int(v))
 
     return re.sub(r"\{(text|[A-Z])(?:([+-])(\d+))?\}", sub, template)
+
+
+_PER_MOVE = False  # tests: write every motion through generate's loop (the reference for the block path)
+_BLOCK_MIN = 8  # plain LIN motions between two stops of the loop: fewer are written by the loop (cheaper)
+
+
+def _in_short_runs(stops: np.ndarray, before: np.ndarray, shortest: int) -> np.ndarray:
+    """(M,) bool: the motions in runs of fewer than ``shortest`` between the motions ``stops``
+    (M,) bool and the places ``before`` (motion indices, M: the end) where events come."""
+    m = stops.shape[0]
+    at = np.flatnonzero(stops)
+    cut = np.r_[before, at]  # a run ends at each; the next begins there (events) or after (stops)
+    step = np.r_[np.zeros(before.shape[0], np.int64), np.ones(at.shape[0], np.int64)]
+    order = np.argsort(2 * cut + step, kind="stable")
+    first = np.r_[0, cut[order] + step[order]]
+    end = np.r_[cut[order], m]  # each run [first, end)
+    short = (end > first) & (end - first < shortest)
+    mark = np.zeros(m + 1, dtype=np.int64)
+    np.add.at(mark, first[short], 1)
+    np.add.at(mark, end[short], -1)
+    return np.cumsum(mark[:-1]) > 0
 
 
 def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOptions,
@@ -314,10 +393,21 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
         mcodes[k] = (lines,) if isinstance(lines, str) else tuple(lines)
     moves = _expand(tp, opts, opts.rapid == "ptp", ext_end, ext_start)
     target, aux = _targets(moves, machine, opts.orientation, base_xyzabc, turntables)
+    moves.end = moves.aux = None  # (M, 6) each, not needed past here: freed before the text is built
     d = opts.decimals
     e_cols = tuple(sorted(x.e for x in machine.external)) if ext_end is not None else ()
-    tgt_txt = _format_frames(target, d, moves.ext, e_cols)
-    aux_txt = _format_frames(aux, d, moves.ext_aux, e_cols) if (moves.kind == 2).any() else None
+    inline = opts.points == "inline"
+    kinds = moves.kind
+    n_moves = int(kinds.shape[0])
+    # inline targets are laid out as whole "LIN {..} C_DIS" lines: runs of plain LIN moves
+    # are then copied out of the buffer as they are, without a Python string per move
+    tgt_rows = _frame_rows(target, d, moves.ext, e_cols, *(("LIN ", " C_DIS") if inline else ("", "")))
+    circ = kinds == 2
+    aux_rows = None
+    if circ.any():  # only CIRC moves have an auxiliary point: only they are formatted
+        aux_rows = _frame_rows(aux[circ], d, moves.ext_aux[circ] if moves.ext_aux is not None else None, e_cols)
+    speeds, src_index = moves.speed, moves.source
+    del moves, target, aux  # the (M, 6) arrays are text now: not held while the program is assembled
     name = opts.name
     src: list[str] = []
     lmap: list[int] = []
@@ -349,29 +439,56 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
     home = "{" + ", ".join(f"A{i + 1} {_num(v, 3)}" for i, v in enumerate(home_deg)) + "}"
     out(f"PTP {home}")
     events = sorted(tp.events, key=lambda e: e.index)
-    ev_pos = 0
     vel_now = None
     point_no = 0
-    src_index = moves.source
     # the KRL motions of G-code motion i are [first[i], first[i+1])
     counts = np.bincount(src_index, minlength=len(tp)) if len(tp) else np.zeros(0, np.int64)
     first_move = np.concatenate([[0], np.cumsum(counts)]) if len(tp) else np.zeros(1, np.int64)
-    glines = tp.line
-    kinds = moves.kind
-    speeds = moves.speed
+    move_line = tp.line[src_index] if n_moves else np.zeros(0, np.int64)  # the G-code line of each KRL motion
     approached = False
     last_target = None
 
-    def point(text_index: int, txt: list[str]) -> str:
+    # Which motions write what, over whole arrays. A motion to where the robot already is
+    # (its target text equal to the one before: LinuxCNC's "G1" alone, rounding) writes
+    # nothing, unless it is a CIRC; the text before is always the previous motion's, as a
+    # skipped motion's text equals it.
+    skip = np.zeros(n_moves, dtype=bool)
+    if n_moves > 1:
+        skip[1:] = tgt_rows.equal_previous() & (kinds[1:] != 2)
+    # $VEL.CP may change only where a LIN/CIRC's speed differs from the last usable one
+    # (finite, > 0) before it: the loop below formats and compares it there only
+    later = np.arange(n_moves) > 0  # the first motion is the PTP approach
+    usable = np.flatnonzero(~skip & later & (kinds != 0) & np.isfinite(speeds) & (speeds > 0))
+    speed_change = np.zeros(n_moves, dtype=bool)
+    if usable.size:
+        v_used = speeds[usable]
+        speed_change[usable[np.r_[True, v_used[1:] != v_used[:-1]]]] = True
+    # events come before the first KRL motion of their G-code motion (index N: after all)
+    ev_moves = np.zeros(0, np.int64)
+    if events:
+        ev_moves = first_move[np.clip([e.index for e in events], 0, len(tp)).astype(np.int64)]
+    if _PER_MOVE:  # the reference path (tests): every motion through the loop, skips by text there
+        special = np.ones(n_moves, dtype=bool)
+    else:  # what the loop writes; the rest are plain LIN lines, copied in blocks
+        special = ~skip & (~later | (kinds != 1) | speed_change | (not inline))
+        special |= _in_short_runs(special, ev_moves, _BLOCK_MIN) & ~skip
+    sp_index = np.flatnonzero(special)
+    sp_moves, sp_kinds, sp_speeds = sp_index.tolist(), kinds[sp_index].tolist(), speeds[sp_index].tolist()
+    sp_lines = move_line[sp_index].tolist()
+    sp_aux = (np.cumsum(circ) - 1)[sp_index].tolist() if aux_rows is not None else None
+    target_text = tgt_rows.reader(len(sp_moves))
+    aux_text = aux_rows.reader(aux_rows.rows) if aux_rows is not None else None
+
+    def point(text: str) -> str:
         nonlocal point_no
-        if opts.points == "inline":
-            return txt[text_index]
+        if inline:
+            return text
         point_no += 1
         pname = f"XP{point_no}"
         if e_cols:  # the written E values, the others 0
-            dat_decls.append(f"DECL E6POS {pname}={_dat_e(txt[text_index], e_cols)}")
+            dat_decls.append(f"DECL E6POS {pname}={_dat_e(text, e_cols)}")
         else:
-            dat_decls.append(f"DECL E6POS {pname}={txt[text_index][:-1]},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}")
+            dat_decls.append(f"DECL E6POS {pname}={text[:-1]},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}")
         return pname
 
     def handle_event(ev) -> None:
@@ -438,56 +555,103 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
             out(f"; {ev.text} end of program", gl)
 
     v_last = math.nan
-    # plain Python values for the loop (a numpy scalar per read costs more than the work)
-    kinds_l, speeds_l = kinds.tolist(), speeds.tolist()
-    first_l, glines_l = first_move.tolist(), glines.tolist()
-    inline = opts.points == "inline"
-    event_at = [e.index for e in events] + [len(tp) + 1]
-    append_src, append_map = src.append, lmap.append
     isfinite = math.isfinite
-    for i in range(len(tp)):
-        while event_at[ev_pos] <= i:
-            handle_event(events[ev_pos])
-            ev_pos += 1
-        gl = glines_l[i]
-        for j in range(first_l[i], first_l[i + 1]):
-            kind = kinds_l[j]
-            tj = tgt_txt[j]
+    ev_moves = ev_moves.tolist()
+    # (src lines before it, first motion, end motion, exact): the plain LIN motions in
+    # [first, end) (skipped ones among them write nothing), written after the loop
+    blocks: list[tuple[int, int, int, bool]] = []
+    n_ev, n_sp, past = len(events), len(sp_moves), n_moves + 1
+    ei = si = pos = 0
+    while True:
+        ne = ev_moves[ei] if ei < n_ev else past
+        ns = sp_moves[si] if si < n_sp else past
+        stop = min(ne, ns, n_moves)
+        if stop > pos:
+            blocks.append((len(src), pos, stop, exact))
+            pos = stop
+        if ne <= ns:  # an event before the motion at the same place
+            if ei == n_ev:
+                break
+            handle_event(events[ei])
+            ei += 1
+            continue
+        j, kind, gl = ns, sp_kinds[si], sp_lines[si]
+        v = sp_speeds[si]
+        aux_at = sp_aux[si] if sp_aux is not None else -1
+        si += 1
+        pos = j + 1
+        tj = target_text(j)
+        if _PER_MOVE:
             if kind != 2 and tj == last_target:
-                continue  # a move to where the robot is (LinuxCNC's "G1" alone, rounding): none in KRL
+                continue  # a move to where the robot is: none in KRL
             last_target = tj
-            if not approached:
-                out(f"PTP {point(j, tgt_txt)}", gl)  # the approach from home
-                approached = True
-                continue
-            if kind == 0:
-                out(f"PTP {point(j, tgt_txt)} C_PTP", gl)
-                continue
-            v = speeds_l[j]
-            if v != v_last and isfinite(v) and v > 0:  # formatted only when it changes
-                v_last = v
-                vt = _num(min(v, opts.max_speed), 6)
-                if vt != vel_now:
-                    out(f"$VEL.CP = {vt}", gl)
-                    vel_now = vt
-            if kind == 2:
-                aux_ref = point(j, aux_txt)
-                out(f"CIRC {aux_ref}, {point(j, tgt_txt)}{'' if exact else ' C_DIS'}", gl)
-            elif inline:
-                append_src(("LIN " + tj) if exact else ("LIN " + tj + " C_DIS"))
-                append_map(gl)
-            else:
-                out(f"LIN {point(j, tgt_txt)}{'' if exact else ' C_DIS'}", gl)
-    while ev_pos < len(events):
-        handle_event(events[ev_pos])
-        ev_pos += 1
+        if not approached:
+            out(f"PTP {point(tj)}", gl)  # the approach from home
+            approached = True
+            continue
+        if kind == 0:
+            out(f"PTP {point(tj)} C_PTP", gl)
+            continue
+        if v != v_last and isfinite(v) and v > 0:  # formatted only when it changes
+            v_last = v
+            vt = _num(min(v, opts.max_speed), 6)
+            if vt != vel_now:
+                out(f"$VEL.CP = {vt}", gl)
+                vel_now = vt
+        if kind == 2:
+            aux_ref = point(aux_text(aux_at))
+            out(f"CIRC {aux_ref}, {point(tj)}{'' if exact else ' C_DIS'}", gl)
+        else:
+            out(f"LIN {point(tj)}{'' if exact else ' C_DIS'}", gl)
     out(f"PTP {home}")
     out("END")
-    src_text = "\n".join(src) + "\n"
+    del target_text, aux_text, aux_rows  # what they hold is freed as the text is assembled
+    src_text, line_map = _assemble(src, lmap, blocks, tgt_rows, skip, move_line)
     dat_text = None
     if opts.points == "dat":
         dat_text = "\n".join(["&ACCESS RVP", "&REL 1", f"DEFDAT  {name}", *dat_decls, "ENDDAT"]) + "\n"
-    return Generated(src_text, dat_text, tuple(lmap))
+    return Generated(src_text, dat_text, line_map)
+
+
+def _assemble(lines: list[str], lmap: list[int], blocks: list[tuple[int, int, int, bool]], rows: _FrameRows,
+              skip: np.ndarray, move_line: np.ndarray) -> tuple[str, LineMap]:
+    """The .src text and its line map: the loop's ``lines`` (G-code lines ``lmap``) with the
+    plain LIN lines of each block ``(k, first, end, exact)`` after the first k of them.
+
+    ``rows`` is used up: skipped motions and, in exact blocks, " C_DIS" are cleared in its
+    buffer (the NULs that are dropped), so each block is copied out as it stands, and the
+    buffer is released before the pieces are joined."""
+    keep = np.concatenate([[0], np.cumsum(~skip)])  # motions written in [0, j): keep[j]
+    blocks = [(k, a, b, exact, int(keep[b] - keep[a])) for k, a, b, exact in blocks]
+    blocks = [blk for blk in blocks if blk[4]]
+    if not blocks:
+        return "\n".join(lines) + "\n", LineMap(lmap)
+    if skip.any():
+        rows.mat[skip] = 0
+    parts: list[str] = []
+    in_block = np.zeros(skip.shape[0], dtype=bool)
+    done = 0
+    for k, a, b, exact, _n in blocks:
+        if k > done:
+            parts.append("\n".join(lines[done:k]) + "\n")
+            done = k
+        if exact:
+            rows.mat[a:b, rows.suffix] = 0
+        parts.extend(rows.texts(a, b))
+        in_block[a:b] = True
+    if done < len(lines):
+        parts.append("\n".join(lines[done:]) + "\n")
+    rows.release()
+    # line i of ``lines`` lands after the LIN lines of the blocks written before it
+    at_line = np.array([blk[0] for blk in blocks])
+    sizes = np.array([blk[4] for blk in blocks])
+    where = np.arange(len(lines)) + np.r_[0, np.cumsum(sizes)][np.searchsorted(at_line, np.arange(len(lines)), side="right")]
+    mapped = np.empty(len(lines) + int(sizes.sum()), dtype=np.int64)
+    from_loop = np.zeros(mapped.shape[0], dtype=bool)
+    from_loop[where] = True
+    mapped[where] = lmap
+    mapped[~from_loop] = move_line[in_block & ~skip]
+    return "".join(parts), LineMap._of(mapped)
 
 
 def _check_rotary(tp: GcodeToolpath, machine: Machine) -> None:
@@ -595,15 +759,133 @@ def _frame_text(v) -> str:
     return "{" + ", ".join(f"{k} {_num(x, 4)}" for k, x in zip("XYZABC", v)) + "}"
 
 
-def _format_frames(values: np.ndarray, decimals: int, ext: np.ndarray | None = None, e_cols: tuple[int, ...] = ()) -> list[str]:
-    """``{X .., Y .., Z .., A .., B .., C ..}`` per row, with ``, E1 ..`` for the E columns
-    ``e_cols`` of ``ext`` (at least 4 decimals): numbers written with numpy as ASCII bytes
-    (``postproc.krl.bulkedit.format_numbers_ascii``) and the rows assembled in one buffer."""
-    from postproc.krl.bulkedit import format_numbers_ascii
+# "0000".."9999" as native uint32: one write puts 4 digits; _LEAD: leading zeros as NUL
+# (the digits of a number's first group), 0 as four NULs (a group left of it); _UNIT: as
+# _LEAD but 0 as "0" (the units group of a number below 1)
+_D4_LEAD = np.frombuffer("".join(str(i).rjust(4, "\0") if i else "\0" * 4 for i in range(10000)).encode("ascii"),
+                         dtype=np.uint32).copy()
+_D4_UNIT = _D4_LEAD.copy()
+_D4_UNIT[0] = np.frombuffer(b"\0\0\0" b"0", dtype=np.uint32)[0]
+_ROW_CHUNK_BYTES = 1 << 20  # rows built / copied out at a time: about 1 MiB, in cache
 
+
+class _Numbers:
+    """One column of numbers written into fixed-width fields of NUL-padded rows, right-aligned:
+    the texts of ``postproc.krl.bulkedit.format_numbers_ascii`` (the value times 10**decimals
+    rounded half to even, as ``np.round``; ``-0`` as ``0``; NaN, inf and values too large for
+    the integer digits formatted by Python as ``postproc.krl.emit.format_numbers``)."""
+
+    def __init__(self, values: np.ndarray, decimals: int) -> None:
+        from postproc.krl.bulkedit import format_numbers_ascii
+        from postproc.krl.emit import format_numbers
+
+        v = np.ascontiguousarray(values, dtype=np.float64)
+        self.decimals = decimals
+        self.const: bytes | None = None
+        if v.size == 0 or bool((v == v[0]).all()):  # equal floats (0.0 and -0.0 too) write the same text
+            data, _ = format_numbers_ascii(v[:1], decimals)
+            self.const = data.tobytes()
+            return
+        with np.errstate(over="ignore", invalid="ignore"):  # NaN, inf, huge: Python's formatting
+            y = np.rint(v * (10.0**decimals))
+        odd = ~(np.abs(y) < _EXACT)  # the formatter's own bound
+        self.k = np.where(odd, 0, y).astype(np.int64)
+        self.n_int = len(str(int(np.abs(self.k).max()) // 10**decimals))  # most integer digits
+        room = max(4 * -(-self.n_int // 4), self.n_int + 1)  # whole 4-digit groups, and a sign
+        self.width = room + (decimals + 1 if decimals else 0)
+        self.odd_rows = np.flatnonzero(odd)
+        self.odd_texts = [t.encode("ascii") for t in format_numbers(v[self.odd_rows], decimals)]
+        if self.odd_texts:
+            self.width = max(self.width, max(len(t) for t in self.odd_texts))
+
+    def write(self, sub: np.ndarray, col: int, lo: int) -> None:
+        """Write rows ``lo ..`` into the NUL field ``sub[:, col : col + width]`` (``sub``: a
+        C-contiguous (R, W) uint8 block of rows)."""
+        rows, stride = sub.shape
+        dec = self.decimals
+        k = self.k[lo : lo + rows]
+        a = np.abs(k)
+        ip, fp = np.divmod(a, 10**dec) if dec else (a, None)
+        end = col + self.width
+        dot = end - (dec + 1 if dec else 0)
+
+        def put4(at: int, group: np.ndarray) -> None:
+            # 4 digits at byte ``at`` of every row: a strided (unaligned) uint32 view
+            np.ndarray((rows,), dtype=np.uint32, buffer=sub, offset=at, strides=(stride,))[:] = group
+
+        # fraction groups from the right (one spilling left of the '.' is overwritten below)
+        for g in range(-(-dec // 4)):
+            put4(end - 4 * g - 4, _D4[(fp // 10 ** (4 * g)) % 10000 if g else fp % 10000])
+        part = ip
+        for g in range(-(-self.n_int // 4)):
+            low = part % 10000
+            put4(dot - 4 * g - 4, np.where(part < 10000, (_D4_UNIT if g == 0 else _D4_LEAD)[low], _D4[low]))
+            part = part // 10000
+        if dec:
+            sub[:, dot] = 46  # '.'
+        neg = np.flatnonzero(k < 0)
+        if neg.size:
+            digits = np.ones(neg.size, dtype=np.int64)
+            for j in range(1, self.n_int):
+                digits += ip[neg] >= 10**j
+            sub[neg, dot - 1 - digits] = 45  # '-'
+        lo_odd, hi_odd = np.searchsorted(self.odd_rows, [lo, lo + rows])
+        for r, text in zip(self.odd_rows[lo_odd:hi_odd].tolist(), self.odd_texts[lo_odd:hi_odd]):
+            sub[r - lo, col:end] = 0
+            sub[r - lo, end - len(text) : end] = np.frombuffer(text, dtype=np.uint8)
+
+
+class _FrameRows:
+    """Lines ``prefix + {X .., Y .., Z .., A .., B .., C ..[, E1 ..]} + suffix`` of M frames,
+    one per row of a (M, W) uint8 matrix: fixed fields, the numbers right-aligned in NUL
+    padding; a line is its row without the NULs (and ends with "\n").
+
+    Equal texts are equal rows (a field's text ends where the next label's ',' begins), so
+    rows compare whole; a block of rows is copied out with the NULs deleted."""
+
+    def __init__(self, mat: np.ndarray, head: int, tail: int, suffix: slice) -> None:
+        self.mat = mat
+        self.rows = int(mat.shape[0])
+        self.head = head  # chars of the prefix
+        self.tail = tail  # chars of the suffix and "\n"
+        self.suffix = suffix  # the suffix's columns
+
+    def equal_previous(self) -> np.ndarray:
+        """(M - 1,) bool: the text of row j + 1 equals that of row j."""
+        words = self.mat.view(np.uint64)  # W is a multiple of 8
+        return (words[1:] == words[:-1]).all(axis=1)
+
+    def texts(self, a: int, b: int) -> list[str]:
+        """The lines of rows [a, b) as text, in pieces of about 1 MiB."""
+        step = max(1, _ROW_CHUNK_BYTES // max(1, self.mat.shape[1]))
+        return [self.mat[lo : min(lo + step, b)].tobytes().translate(None, b"\0").decode("ascii")
+                for lo in range(a, b, step)]
+
+    def reader(self, reads: int):
+        """A function: row index -> the frame text (no prefix, suffix or "\n"), for ``reads``
+        reads: row by row when they are few, else from all rows decoded at once."""
+        head, tail, mat = self.head, self.tail, self.mat
+        if reads * 8 <= self.rows:
+            return lambda j: self.mat[j].tobytes().translate(None, b"\0").decode("ascii")[head:-tail]
+        text = "".join(self.texts(0, self.rows))
+        step = max(1, _ROW_CHUNK_BYTES // max(1, mat.shape[1]))
+        lengths = np.concatenate([np.zeros(1, np.int64)] + [np.count_nonzero(mat[lo : lo + step], axis=1)
+                                                            for lo in range(0, self.rows, step)])
+        offsets = np.cumsum(lengths).tolist()
+        return lambda j: text[offsets[j] + head : offsets[j + 1] - tail]
+
+    def release(self) -> None:
+        """Drop the buffer (a million rows: about 80 MB) once the lines are copied out."""
+        self.mat = None
+
+
+def _frame_rows(values: np.ndarray, decimals: int, ext: np.ndarray | None = None, e_cols: tuple[int, ...] = (),
+                prefix: str = "", suffix: str = "") -> _FrameRows:
+    """``prefix{X .., Y .., Z .., A .., B .., C ..}suffix`` per row of ``values`` (M, 6) (mm, deg),
+    with ``, E1 ..`` for the E columns ``e_cols`` of ``ext`` (at least 4 decimals): numbers
+    as ``postproc.krl.bulkedit.format_numbers_ascii`` writes them, built with numpy a block of
+    rows at a time; a column of one value is written once, into the rows' template."""
     n = values.shape[0]
-    if n == 0:
-        return []
     columns = [values[:, j] for j in range(6)]
     labels = ["{X ", ", Y ", ", Z ", ", A ", ", B ", ", C "]
     decs = [decimals] * 6
@@ -611,21 +893,30 @@ def _format_frames(values: np.ndarray, decimals: int, ext: np.ndarray | None = N
         columns += [ext[:, e - 1] for e in e_cols]
         labels += [f", E{e} " for e in e_cols]
         decs += [max(decimals, 4)] * len(e_cols)
-    numbers = [format_numbers_ascii(c, d) for c, d in zip(columns, decs)]
-    row_len = 2 + sum(len(lab) for lab in labels) + sum(lengths for _, lengths in numbers)  # "}\n" ends each
-    row_off = np.r_[0, np.cumsum(row_len)[:-1]]
-    out = np.empty(int(row_len.sum()), dtype=np.uint8)
-    pos = row_off.copy()
-    for lab, (data, lengths) in zip(labels, numbers):
-        code = np.frombuffer(lab.encode("ascii"), dtype=np.uint8)
-        out[pos[:, None] + np.arange(code.size)[None, :]] = code[None, :]
-        pos += code.size
-        starts = np.r_[0, np.cumsum(lengths)[:-1]]
-        out[np.repeat(pos - starts, lengths) + np.arange(data.size)] = data
-        pos += lengths
-    out[pos] = 125  # '}'
-    out[pos + 1] = 10
-    return out.tobytes().decode("ascii").split("\n")[:-1]
+    layout = bytearray(prefix.encode("ascii"))
+    fields: list[tuple[int, _Numbers]] = []
+    for label, column, dec in zip(labels, columns, decs):
+        layout += label.encode("ascii")
+        numbers = _Numbers(column, dec)
+        if numbers.const is not None:
+            layout += numbers.const
+        else:
+            fields.append((len(layout), numbers))
+            layout += bytes(numbers.width)
+    layout += b"}"
+    suffix_cols = slice(len(layout), len(layout) + len(suffix))
+    layout += suffix.encode("ascii") + b"\n"
+    width = -(-len(layout) // 8) * 8  # whole uint64 words: rows compare as words
+    template = np.zeros(width, dtype=np.uint8)
+    template[: len(layout)] = np.frombuffer(bytes(layout), dtype=np.uint8)
+    mat = np.empty((n, width), dtype=np.uint8)
+    step = max(1, _ROW_CHUNK_BYTES // width)
+    for lo in range(0, n, step):  # a block at a time: its many strided writes stay in cache
+        sub = mat[lo : lo + step]
+        sub[:] = template
+        for col, numbers in fields:
+            numbers.write(sub, col, lo)
+    return _FrameRows(mat, len(prefix), len(suffix) + 1, suffix_cols)
 
 
-__all__ = ["DEFAULT_MCODES", "Generated", "KrlOptions", "generate", "krl_comment", "krl_name"]
+__all__ = ["DEFAULT_MCODES", "Generated", "KrlOptions", "LineMap", "generate", "krl_comment", "krl_name"]
