@@ -40,6 +40,9 @@ class Findings:
     hot_times: np.ndarray
 
 
+SPLIT_SAMPLES = 2_000_000  # fewer samples are not worth a second process
+
+
 def verify(
     trajectory, vmax: np.ndarray, amax: np.ndarray, vel_cp: np.ndarray, *, rate_hz: float = RATE_HZ,
     tolerance: float = TOLERANCE, chunk: int = CHUNK, refine_at: float | None = None, refine_tcp_at: float | None = None,
@@ -50,32 +53,96 @@ def verify(
     the joints, in their units); ``vel_cp`` (N,) m/s per point (the
     cap of the motion into it; used on CP samples only). ``refine_at``: also collect the
     times of samples whose joint ratios exceed 1 + refine_at, or whose TCP speed ratio
-    exceeds 1 + ``refine_tcp_at`` (default: refine_at), for re-planning."""
-    n = len(vmax)
+    exceeds 1 + ``refine_tcp_at`` (default: refine_at), for re-planning.
+
+    A long trajectory (SPLIT_SAMPLES or more) is checked in two halves of whole chunks, the
+    second in a forked process where a core is free (``postproc.forked.core_free``): the halves'
+    maxima, worst samples and collected times are joined as one pass would have found them."""
+    from postproc import forked
+
+    sampler = Sampler(trajectory, vel_cp)
     inv_v = 1.0 / np.asarray(vmax, dtype=np.float64)
     inv_a = 1.0 / np.asarray(amax, dtype=np.float64)
-    sampler = Sampler(trajectory, vel_cp)
+    rtcp = None if refine_at is None else (refine_at if refine_tcp_at is None else refine_tcp_at)
+    total = trajectory.sample_count(rate_hz)
+    args = (sampler, inv_v, inv_a, rate_hz, chunk, refine_at, rtcp)
+    if total >= SPLIT_SAMPLES and forked.core_free():
+        sampler._counts(rate_hz)  # the sample counting tables, made once and inherited
+        mid = (total // 2) // chunk * chunk
+        pending = forked.start(_scan, *args, mid, total)
+        try:
+            first = _scan(*args, 0, mid)
+        except BaseException:
+            pending.cancel()
+            raise
+        part = _join(first, pending.result(), rate_hz)
+    else:
+        part = _scan(*args, 0, total)
+    worst = part.worst
+    if worst.quantity:  # the line only for the worst sample
+        worst = Worst(worst.quantity, worst.axis, worst.ratio, worst.time_s, sampler.line_at(worst.time_s))
+    top = max(float(part.vr.max(initial=0.0)), float(part.ar.max(initial=0.0)), part.tr)
+    exceed = max(0.0, top - 1.0)
+    ver = Verification(float(rate_hz), part.count, part.vr, part.ar, float(part.tr), exceed, float(tolerance),
+                       bool(exceed <= tolerance), part.jerk, worst)
+    return Findings(ver, part.hot[:HOT_MAX] if part.hot.size > HOT_MAX else part.hot)
+
+
+HOT_MAX = 200_000  # sample times collected for re-planning, at most
+
+
+@dataclass(frozen=True, eq=False)
+class _Part:
+    """What a run of samples [a, b) found: per-axis maxima of the velocity, acceleration and
+    jerk ratios, the TCP ratio, the worst sample (line not looked up), the sample count, the
+    collected times, and q̈ of its first and last samples (the jerk across a join)."""
+
+    vr: np.ndarray
+    ar: np.ndarray
+    tr: float
+    jerk: np.ndarray
+    worst: Worst
+    count: int
+    hot: np.ndarray
+    qdd_first: np.ndarray | None
+    qdd_last: np.ndarray | None
+
+
+def _join(a: _Part, b: _Part, rate_hz: float) -> _Part:
+    """The part of samples [a's, b's) (b right after a), as one pass finds it: the first
+    occurrence of the worst ratio, the jerk across the join, the times in order."""
+    jerk = np.maximum(a.jerk, b.jerk)
+    if a.qdd_last is not None and b.qdd_first is not None:
+        jerk = np.maximum(jerk, np.abs(b.qdd_first - a.qdd_last) / (1.0 / rate_hz))  # as one pass divides
+    worst = b.worst if b.worst.ratio > a.worst.ratio else a.worst
+    return _Part(np.maximum(a.vr, b.vr), np.maximum(a.ar, b.ar), max(a.tr, b.tr), jerk, worst, a.count + b.count,
+                 np.concatenate((a.hot, b.hot))[:HOT_MAX], a.qdd_first if a.qdd_first is not None else b.qdd_first,
+                 b.qdd_last if b.qdd_last is not None else a.qdd_last)
+
+
+def _scan(sampler: "Sampler", inv_v: np.ndarray, inv_a: np.ndarray, rate_hz: float, chunk: int, refine_at, rtcp,
+          a_lo: int, a_hi: int) -> _Part:
+    """The samples [a_lo, a_hi), chunk by chunk (chunks start at multiples of ``chunk``)."""
+    n = inv_v.shape[0]
     vr = np.zeros(n)
     ar = np.zeros(n)
     tr = 0.0
     jerk = np.zeros(n)
     worst = Worst()
     count = 0
-    prev_qdd = None
+    first_qdd = prev_qdd = None
     hot: list[np.ndarray] = []
     hot_n = 0
-    rtcp = None if refine_at is None else (refine_at if refine_tcp_at is None else refine_tcp_at)
     dt = 1.0 / rate_hz
-    total = trajectory.sample_count(rate_hz)
-    for a0 in range(0, total, chunk):
-        c = sampler.rows(a0, min(total, a0 + chunk), rate_hz)
+    for a0 in range(a_lo, a_hi, chunk):
+        c = sampler.rows(a0, min(a_hi, a0 + chunk), rate_hz)
         m = c.m
         count += m
         # joint ratios per axis: the largest |value| of each row
         v_hi, v_lo = c.qd.max(axis=1), c.qd.min(axis=1)
-        a_hi, a_lo = c.qdd.max(axis=1), c.qdd.min(axis=1)
+        a_hi_, a_lo_ = c.qdd.max(axis=1), c.qdd.min(axis=1)
         cv = np.maximum(v_hi, -v_lo) * inv_v
-        ca = np.maximum(a_hi, -a_lo) * inv_a
+        ca = np.maximum(a_hi_, -a_lo_) * inv_a
         if c.rt is not None:
             ct = float(c.rt.max())
             if ct != ct:  # NaN: a TCP speed that could not be computed fails the check
@@ -102,8 +169,10 @@ def verify(
                 jerk = np.maximum(jerk, np.maximum(dq.max(axis=1), -dq.min(axis=1)) / dt)
             if prev_qdd is not None:
                 jerk = np.maximum(jerk, np.abs(c.qdd[:, 0] - prev_qdd) / dt)
+            if first_qdd is None:
+                first_qdd = c.qdd[:, 0].copy()
             prev_qdd = c.qdd[:, -1].copy()
-        if refine_at is not None and hot_n < 200_000:
+        if refine_at is not None and hot_n < HOT_MAX:
             over = None
             if cv.max(initial=0.0) > 1 + refine_at:
                 over = (np.abs(c.qd) * inv_v[:, None] > 1 + refine_at).any(axis=0)
@@ -115,14 +184,9 @@ def verify(
                 o[c.cp_index] = np.nan_to_num(c.rt, nan=np.inf) > 1 + rtcp
                 over = o if over is None else over | o
             if over is not None and over.any():
-                hot.append(c.t[over][: 200_000 - hot_n])
+                hot.append(c.t[over][: HOT_MAX - hot_n])
                 hot_n += int(hot[-1].size)
-    if worst.quantity:  # the line only for the worst sample
-        worst = Worst(worst.quantity, worst.axis, worst.ratio, worst.time_s, sampler.line_at(worst.time_s))
-    top = max(float(vr.max(initial=0.0)), float(ar.max(initial=0.0)), tr)
-    exceed = max(0.0, top - 1.0)
-    ver = Verification(float(rate_hz), count, vr, ar, float(tr), exceed, float(tolerance), bool(exceed <= tolerance), jerk, worst)
-    return Findings(ver, np.concatenate(hot) if hot else np.zeros(0))
+    return _Part(vr, ar, tr, jerk, worst, count, np.concatenate(hot) if hot else np.zeros(0), first_qdd, prev_qdd)
 
 
 @dataclass(frozen=True, eq=False)

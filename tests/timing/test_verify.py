@@ -145,3 +145,37 @@ def test_counted_samples_are_the_searched_ones(timed, rate, chunk, scale):
             qdd = np.where(end[:, None], 0.0, q1 * sdd[:, None] + q2 * (sd * sd)[:, None])
             np.testing.assert_allclose(c.qd[:, i].T, qd, rtol=1e-9, atol=1e-9)
             np.testing.assert_allclose(c.qdd[:, i].T, qdd, rtol=1e-9, atol=1e-8)
+
+
+@pytest.mark.parametrize("scale, slower_line", [(1.0, None), (1 / 1.03, None), (1.0, 2000)])
+def test_split_in_two_processes_finds_what_one_pass_finds(timed, monkeypatch, scale, slower_line):
+    """A long trajectory is checked in two halves, one in a forked child: every figure, the
+    worst sample and the collected times are those of one pass, bit for bit."""
+    import importlib
+
+    from postproc import forked
+
+    verify_module = importlib.import_module("postproc.timing.verify")  # the module (the package exports the function)
+
+    r, res, v = timed
+    traj = res.trajectory if scale == 1.0 else res.trajectory.scaled(scale)
+    if slower_line is not None:
+        v = v.copy()
+        v[slower_line] *= 0.97
+    kw = dict(chunk=700, refine_at=0.0025, refine_tcp_at=1e-9)
+    monkeypatch.setattr(verify_module, "SPLIT_SAMPLES", 10**12)
+    one = verify(traj, r.vmax_rad, r.amax_rad, v, **kw)
+    monkeypatch.setattr(verify_module, "SPLIT_SAMPLES", 1000)
+    starts = []
+    real_start = forked.start
+    monkeypatch.setattr(forked, "start", lambda fn, *a, **k: starts.append(a[-2:]) or real_start(fn, *a, **k))
+    two = verify(traj, r.vmax_rad, r.amax_rad, v, **kw)
+    total = traj.sample_count(1000.0)
+    assert starts and starts[0][1] == total and 0 < starts[0][0] < total and starts[0][0] % 700 == 0
+    a, b = one.verification, two.verification
+    assert a.n_samples == b.n_samples == total
+    for name in ("joint_vel_ratio", "joint_acc_ratio", "peak_jerk"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.tcp_speed_ratio == b.tcp_speed_ratio and a.exceedance == b.exceedance and a.passed == b.passed
+    assert a.worst == b.worst
+    assert np.array_equal(one.hot_times, two.hot_times)
