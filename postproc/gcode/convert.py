@@ -26,6 +26,7 @@ from postproc.gcode.krlgen import (
     KrlOptions,
     generate,
     krl_name,
+    shift_motions,
 )
 from postproc.gcode.machine import load_machine
 from postproc.gcode.parser import parse_file
@@ -175,7 +176,8 @@ def generate_krl(path, robot, *, tool, base, machine=None, external_axes=(), **k
         lines[at:at] = notes
         lmap = list(gen.line_map)
         lmap[at:at] = [0] * len(notes)
-        gen = Generated("\n".join(lines), gen.dat, tuple(lmap))
+        moved = sum(len(note) + 1 for note in notes)  # chars put before every motion line
+        gen = Generated("\n".join(lines), gen.dat, tuple(lmap), shift_motions(gen.motions, moved))
     return gen, tp, name
 
 
@@ -225,7 +227,7 @@ def convert_gcode(
     del tp  # the interpreted G-code is not needed any more: its arrays would stay through the conversion
     if progress is not None:
         progress("gcode")
-    programs = [parse_text(gen.src, f"{name}.src")]
+    programs = [parse_text(gen.src, f"{name}.src", motions=gen.motions)]
     if gen.dat is not None:
         programs.append(parse_text(gen.dat, f"{name}.dat"))
     line_map = np.asarray(gen.line_map, dtype=np.int64)  # G-code line of each KRL line (0: written by postproc)

@@ -147,6 +147,9 @@ class Generated:
     src: str
     dat: str | None
     line_map: Sequence[int]  # a LineMap from ``generate``; any sequence of ints is accepted
+    # the parser's motion rows of ``src`` (postproc.krl.fastpath.FastLines) where generate gives
+    # them (large inline programs): ``postproc.krl.parse_text(src, motions=...)`` skips the scan
+    motions: object = None
 
 
 def krl_name(stem: str) -> str:
@@ -606,15 +609,83 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
     out(f"PTP {home}")
     out("END")
     del target_text, aux_text, aux_rows  # what they hold is freed as the text is assembled
-    src_text, line_map = _assemble(src, lmap, blocks, tgt_rows, skip, move_line)
+    loop_lines = src if inline and len(src) < LOOP_SHARE * n_moves else None  # few: the rows are worth giving
+    src_text, line_map, blocks_written = _assemble(src, lmap, blocks, tgt_rows, skip, move_line)
+    motions = None
+    if loop_lines is not None and blocks_written is not None and n_moves >= MOTIONS_MIN:
+        motions = _motion_lines(src_text, loop_lines, blocks_written, tgt_rows.slots)
     dat_text = None
     if opts.points == "dat":
         dat_text = "\n".join(["&ACCESS RVP", "&REL 1", f"DEFDAT  {name}", *dat_decls, "ENDDAT"]) + "\n"
-    return Generated(src_text, dat_text, line_map)
+    return Generated(src_text, dat_text, line_map, motions)
+
+
+MOTIONS_MIN = 20_000  # motions from which generate gives the parser the rows it wrote
+LOOP_SHARE = 0.25  # ... when the loop wrote fewer lines than this share of them (the rest are scanned)
+
+
+def _motion_lines(text: str, loop_lines: list[str], blocks_written: tuple, slots: list):
+    """The fast path's motion rows of the generated ``text`` (``postproc.krl.fastpath.FastLines``),
+    which the KRL parser would otherwise find by scanning the text: the block LIN lines from
+    what was written (offsets, C_DIS or not, the numbers as ``float()`` reads them), the
+    loop's few lines by the line-by-line scanner. None where a number was written by Python
+    (the scan decides those). ``tests/gcode/test_krlgen_motions.py``: the same as the scan."""
+    from postproc.krl.fastpath import FastLines, _scan_motions
+    from postproc.krl.ir import APPROX_KINDS, MOTION_KINDS, N_SLOTS
+
+    where, out_lines, written, exact = blocks_written
+    values = np.full((written.size, N_SLOTS), np.nan)
+    mask = 0
+    for slot, numbers in slots:
+        got = numbers.read_back(written)
+        if got is None:
+            return None
+        values[:, slot] = got
+        mask |= 1 << slot
+    data = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+    breaks = np.flatnonzero(data == 10)
+    line_start = np.concatenate(([0], breaks[:-1] + 1))  # the text ends with a line break
+    line_end = breaks
+    m = written.size
+    block = {
+        "start": line_start[out_lines], "end": line_end[out_lines],
+        "kind": np.full(m, MOTION_KINDS.index("LIN"), np.int8),
+        "approx": np.where(exact, 0, APPROX_KINDS.index("C_DIS")).astype(np.int8),
+        "mask": np.full(m, mask, np.uint16), "values": values,
+        "status": np.full(m, -1, np.int16), "turn": np.full(m, -1, np.int16), "st_format": np.zeros(m, np.int8),
+    }
+    # the loop's lines: scanned as a text of their own, offsets moved to where they are
+    loop = _scan_motions("\n".join(loop_lines))
+    sub_start = np.concatenate(([0], np.cumsum([len(t) + 1 for t in loop_lines])[:-1])).astype(np.int64)
+    loop_starts = np.asarray(loop.line_starts, dtype=np.int64)
+    which = np.searchsorted(sub_start, loop_starts, side="right") - 1
+    shift = line_start[where[which]] - sub_start[which]
+    starts = np.concatenate((line_start[out_lines], loop_starts + shift))
+    ends = np.concatenate((line_end[out_lines], np.asarray(loop.line_ends, dtype=np.int64) + shift))
+    order = np.argsort(starts, kind="stable")
+    columns = {}
+    for key, col in block.items():
+        other = loop.columns[key]
+        if key in ("start", "end"):
+            other = other + shift
+        columns[key] = np.concatenate((col, other.astype(col.dtype)))[order]
+    return FastLines(starts[order], ends[order], range(starts.size), columns)
+
+
+def shift_motions(motions, delta: int):
+    """``motions`` (FastLines) of a text into which ``delta`` chars were put before all of them."""
+    from postproc.krl.fastpath import FastLines
+
+    if motions is None:
+        return None
+    columns = dict(motions.columns)
+    columns["start"] = columns["start"] + delta
+    columns["end"] = columns["end"] + delta
+    return FastLines(np.asarray(motions.line_starts) + delta, np.asarray(motions.line_ends) + delta, motions.items, columns)
 
 
 def _assemble(lines: list[str], lmap: list[int], blocks: list[tuple[int, int, int, bool]], rows: _FrameRows,
-              skip: np.ndarray, move_line: np.ndarray) -> tuple[str, LineMap]:
+              skip: np.ndarray, move_line: np.ndarray) -> tuple[str, LineMap, tuple | None]:
     """The .src text and its line map: the loop's ``lines`` (G-code lines ``lmap``) with the
     plain LIN lines of each block ``(k, first, end, exact)`` after the first k of them.
 
@@ -625,11 +696,12 @@ def _assemble(lines: list[str], lmap: list[int], blocks: list[tuple[int, int, in
     blocks = [(k, a, b, exact, int(keep[b] - keep[a])) for k, a, b, exact in blocks]
     blocks = [blk for blk in blocks if blk[4]]
     if not blocks:
-        return "\n".join(lines) + "\n", LineMap(lmap)
+        return "\n".join(lines) + "\n", LineMap(lmap), None
     if skip.any():
         rows.mat[skip] = 0
     parts: list[str] = []
     in_block = np.zeros(skip.shape[0], dtype=bool)
+    exact_rows = np.zeros(skip.shape[0], dtype=bool)
     done = 0
     for k, a, b, exact, _n in blocks:
         if k > done:
@@ -637,6 +709,7 @@ def _assemble(lines: list[str], lmap: list[int], blocks: list[tuple[int, int, in
             done = k
         if exact:
             rows.mat[a:b, rows.suffix] = 0
+            exact_rows[a:b] = True
         parts.extend(rows.texts(a, b))
         in_block[a:b] = True
     if done < len(lines):
@@ -650,8 +723,10 @@ def _assemble(lines: list[str], lmap: list[int], blocks: list[tuple[int, int, in
     from_loop = np.zeros(mapped.shape[0], dtype=bool)
     from_loop[where] = True
     mapped[where] = lmap
-    mapped[~from_loop] = move_line[in_block & ~skip]
-    return "".join(parts), LineMap._of(mapped)
+    written = np.flatnonzero(in_block & ~skip)  # the motions of the block lines, in order
+    mapped[~from_loop] = move_line[written]
+    blocks_written = (where, np.flatnonzero(~from_loop), written, exact_rows[written])
+    return "".join(parts), LineMap._of(mapped), blocks_written
 
 
 def _check_rotary(tp: GcodeToolpath, machine: Machine) -> None:
@@ -798,6 +873,17 @@ class _Numbers:
         if self.odd_texts:
             self.width = max(self.width, max(len(t) for t in self.odd_texts))
 
+    def read_back(self, rows: np.ndarray) -> np.ndarray | None:
+        """The values ``float()`` reads from the written texts of ``rows``: the scaled integer over
+        10**decimals (exact integer, exact power of ten, one correctly rounded division: the
+        double nearest the decimal written), or None where a row was written by Python (NaN,
+        inf, huge), which the fast path does not read."""
+        if self.const is not None:
+            return np.full(rows.shape[0], float(self.const))
+        if self.odd_rows.size:
+            return None
+        return self.k[rows] / 10.0**self.decimals
+
     def write(self, sub: np.ndarray, col: int, lo: int) -> None:
         """Write rows ``lo ..`` into the NUL field ``sub[:, col : col + width]`` (``sub``: a
         C-contiguous (R, W) uint8 block of rows)."""
@@ -844,6 +930,7 @@ class _FrameRows:
     rows compare whole; a block of rows is copied out with the NULs deleted."""
 
     def __init__(self, mat: np.ndarray, head: int, tail: int, suffix: slice) -> None:
+        self.slots: list[tuple[int, _Numbers]] = []  # (MotionTable slot, its numbers) per column
         self.mat = mat
         self.rows = int(mat.shape[0])
         self.head = head  # chars of the prefix
@@ -895,9 +982,11 @@ def _frame_rows(values: np.ndarray, decimals: int, ext: np.ndarray | None = None
         decs += [max(decimals, 4)] * len(e_cols)
     layout = bytearray(prefix.encode("ascii"))
     fields: list[tuple[int, _Numbers]] = []
-    for label, column, dec in zip(labels, columns, decs):
+    slots: list[tuple[int, _Numbers]] = []  # the MotionTable slot of each column: X..C 0-5, E1..E6 6-11
+    for j, (label, column, dec) in enumerate(zip(labels, columns, decs)):
         layout += label.encode("ascii")
         numbers = _Numbers(column, dec)
+        slots.append((j if j < 6 else 5 + e_cols[j - 6], numbers))
         if numbers.const is not None:
             layout += numbers.const
         else:
@@ -916,7 +1005,9 @@ def _frame_rows(values: np.ndarray, decimals: int, ext: np.ndarray | None = None
         sub[:] = template
         for col, numbers in fields:
             numbers.write(sub, col, lo)
-    return _FrameRows(mat, len(prefix), len(suffix) + 1, suffix_cols)
+    out = _FrameRows(mat, len(prefix), len(suffix) + 1, suffix_cols)
+    out.slots = slots
+    return out
 
 
 __all__ = ["DEFAULT_MCODES", "Generated", "KrlOptions", "LineMap", "generate", "krl_comment", "krl_name"]

@@ -136,10 +136,12 @@ class FastLines:
     rows: np.ndarray | None = None  # per taken line: its table row, -1 for a statement
 
 
-def scan(text: str) -> FastLines:
-    """Find every line the fast path can take: motion rows and point assignments."""
-    motions = None
-    if text.count("\n", 0, 400_000) >= _bulk_min_lines() or len(text) > 400_000:
+def scan(text: str, motions: FastLines | None = None) -> FastLines:
+    """Find every line the fast path can take: motion rows and point assignments.
+
+    ``motions``: the motion rows of ``text`` where the caller wrote the text and knows them
+    (``postproc.gcode.krlgen``); they are then not searched for."""
+    if motions is None and (text.count("\n", 0, 400_000) >= _bulk_min_lines() or len(text) > 400_000):
         from postproc.krl import fastscan
 
         motions = fastscan.scan(text, _scan_motions)

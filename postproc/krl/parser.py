@@ -74,8 +74,10 @@ def parse_bytes(data: bytes, path: str = "<input>", *, use_fast_path: bool = Tru
     return parse_text(text, path, encoding=encoding, use_fast_path=use_fast_path)
 
 
-def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use_fast_path: bool = True) -> Program:
-    """Parse decoded KRL text into a Program."""
+def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use_fast_path: bool = True,
+               motions=None) -> Program:
+    """Parse decoded KRL text into a Program. ``motions``: the fast path's motion rows of the
+    text (``fastpath.FastLines``) where its writer gives them (G-code to KRL): not scanned for."""
     if PLACEHOLDER in text:
         # The grammar reserves U+0001 for the fast path; report the first bad character.
         pos = _CONTROL_RE.search(text).start()
@@ -83,7 +85,7 @@ def parse_text(text: str, path: str = "<input>", *, encoding: str = "utf-8", use
     if not text.strip(" \t\r\n\f\x1a"):
         raise _error_at(text, path, 0, "empty file: expected DEF, DEFFCT or DEFDAT")
     if use_fast_path:
-        fast = fastpath.scan(text)
+        fast = fastpath.scan(text, motions)
     else:
         fast = None
     reduced, offset_map = _reduce(text, fast)
