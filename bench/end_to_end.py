@@ -22,13 +22,31 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-# Stage budgets (s) at 1M points, adding up to 20 s. Parse, extract and configure(+compensate)
-# run one after the other (using the second core where the work splits in halves); the timing
-# stage then runs in a second process beside check, emit and verify, so its own budget
-# ("timing stage") is their sum and "time" is only the wait for it after verify.
-BUDGET_S = {"gcode": 2.5, "parse": 3.0, "extract": 1.0, "configure": 2.5, "configure+compensate": 4.7, "check": 0.7,
-            "emit": 1.8, "verify": 7.0, "time": 1.5, "write": 0.3}
-TIMING_STAGE_BUDGET_S = BUDGET_S["check"] + BUDGET_S["emit"] + BUDGET_S["verify"] + BUDGET_S["time"]
+# Stage budgets (s) at 1M points with calibration and timing, adding up to 20 s for each input.
+# Parse, extract and configure(+compensate) run one after the other (using the second core where
+# the work splits in halves); the timing stage then runs in a second process beside check, emit
+# and verify, so its own budget ("timing stage") is their sum and "time" is only the wait for it
+# after verify. G-code: "gcode" is parsing, interpreting and writing the KRL, "parse" the KRL
+# parse of that text (its motion rows given by the generator, not scanned again).
+BUDGET_S = {
+    "krl": {"parse": 2.5, "extract": 1.0, "configure+compensate": 5.0, "check": 0.6, "emit": 1.6, "verify": 7.0,
+            "time": 2.0, "write": 0.3},
+    "gcode": {"gcode": 2.5, "parse": 1.0, "extract": 1.0, "configure+compensate": 5.0, "check": 0.6, "emit": 1.6,
+              "verify": 7.0, "time": 1.0, "write": 0.3},
+}
+# without calibration (not at 1M points in the figures): configure alone
+CONFIGURE_BUDGET_S = 2.5
+
+
+def _budget(gcode: bool) -> dict:
+    budget = dict(BUDGET_S["gcode" if gcode else "krl"])
+    budget["configure"] = CONFIGURE_BUDGET_S
+    return budget
+
+
+def timing_stage_budget(gcode: bool) -> float:
+    b = BUDGET_S["gcode" if gcode else "krl"]
+    return b["check"] + b["emit"] + b["verify"] + b["time"]
 
 
 def _path(n: int):
@@ -188,11 +206,12 @@ def main() -> None:
             continue
         r = json.loads(stdout.strip().splitlines()[-1])
         results.append(r)
-        stages = "  ".join(f"{k} {v:.2f}s" + (f"/{BUDGET_S[k]:g}" if n >= 1_000_000 and k in BUDGET_S else "") for k, v in r["times"].items())
+        budget = _budget(args.gcode)
+        stages = "  ".join(f"{k} {v:.2f}s" + (f"/{budget[k]:g}" if n >= 1_000_000 and k in budget else "") for k, v in r["times"].items())
         parallel = ""
         if r.get("timing_stage_s") and r["times"].get("time", 1e9) < r["timing_stage_s"]:
             parallel = (f", timing stage {r['timing_stage_s']:.2f} s"
-                        + (f"/{TIMING_STAGE_BUDGET_S:g}" if n >= 1_000_000 else "") + " beside check, emit and verify")
+                        + (f"/{timing_stage_budget(args.gcode):g}" if n >= 1_000_000 else "") + " beside check, emit and verify")
         print(f"{r['points']:>9} points: total {r['total']:.2f} s, {r['points'] / r['total']:,.0f} points/s, "
               f"peak RSS {r['peak_rss'] / 1e9:.2f} GB, peak memory of all its processes {peak_pss / 1e9:.2f} GB (PSS), "
               f"{r['status']} ({r['errors']} errors, {r['problems']} findings)"
