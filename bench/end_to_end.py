@@ -26,12 +26,12 @@ ROOT = Path(__file__).resolve().parent.parent
 # Parse, extract and configure(+compensate) run one after the other (using the second core where
 # the work splits in halves); the timing stage then runs in a second process beside check, emit
 # and verify, so its own budget ("timing stage") is their sum and "time" is only the wait for it
-# after verify. G-code: "gcode" is parsing, interpreting and writing the KRL, "parse" the KRL
-# parse of that text (its motion rows given by the generator, not scanned again).
+# after verify. G-code: "gcode" is parsing and interpreting it, writing the KRL and parsing that
+# (its motion rows given by the generator, not scanned again), in a forked child.
 BUDGET_S = {
     "krl": {"parse": 2.5, "extract": 1.0, "configure+compensate": 5.0, "check": 0.6, "emit": 1.6, "verify": 7.0,
             "time": 2.0, "write": 0.3},
-    "gcode": {"gcode": 2.5, "parse": 1.0, "extract": 1.0, "configure+compensate": 5.0, "check": 0.6, "emit": 1.6,
+    "gcode": {"gcode": 3.5, "extract": 1.0, "configure+compensate": 5.0, "check": 0.6, "emit": 1.6,
               "verify": 7.0, "time": 1.0, "write": 0.3},
 }
 # without calibration (not at 1M points in the figures): configure alone

@@ -3,7 +3,9 @@
 A cell PC has two cores and a large conversion is a chain of numpy passes on one of them;
 stages that do not depend on each other (the timing stage, and emit with verify) can run
 side by side. The child inherits its inputs (copy on write, nothing is serialised on the
-way in) and sends its result back pickled through a pipe.
+way in) and sends its result back pickled through a pipe; a large result (16 MB or more)
+crosses in a file on tmpfs (``/dev/shm``), its arrays written from their own memory and
+mapped back without a copy (:class:`_FileAnswer`), where there is no tmpfs through the pipe.
 
 ``start(fn, *args)`` returns a :class:`Pending`; ``Pending.result()`` gives ``fn(*args)``
 or raises what it raised. Where a fork is not safe or not possible (no ``os.fork``, other
@@ -105,7 +107,10 @@ class Pending:
         finally:
             self._reap()
         try:
-            return pickle.loads(b"".join(chunks))
+            outcome = pickle.loads(b"".join(chunks))
+            if isinstance(outcome, _FileAnswer):
+                outcome = outcome.load()
+            return outcome
         except Exception:  # the child died before its answer was complete: compute it here
             return _call(self._fn, self._args)
 
@@ -150,7 +155,12 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
             trim_heap()
             outcome = _call(fn, args)
             # an answer that cannot be pickled is not sent: the caller then computes it itself
-            data = pickle.dumps(outcome, protocol=pickle.HIGHEST_PROTOCOL)
+            answer = _FileAnswer.save(outcome)
+            if answer is not None:
+                data = pickle.dumps(answer)
+            else:
+                data = pickle.dumps(outcome, protocol=pickle.HIGHEST_PROTOCOL)
+            del outcome
             view = memoryview(data)
             while view:
                 view = view[os.write(write_fd, view):]
@@ -162,6 +172,68 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
     pending = Pending(fn, args, pid, read_fd)
     _running.append(pending)
     return pending
+
+
+FILE_ANSWER_BYTES = 16 << 20  # answers from this size cross in a file in memory (tmpfs), not the pipe
+ANSWER_DIR = "/dev/shm"
+
+
+class _FileAnswer:
+    """A child's answer left in a file on ``ANSWER_DIR`` (tmpfs: memory, no disk); the pipe
+    carries only its name. A pipe moves a few hundred MB/s between two processes, and a
+    pickle copies every array twice more: here the arrays are written from their own memory
+    (pickle protocol 5, out-of-band buffers) and read back without a copy, as views of the
+    file mapped copy-on-write; the file is removed as soon as it is mapped."""
+
+    ALIGN = 64
+
+    def __init__(self, path: str, main: tuple[int, int], buffers: list[tuple[int, int]]) -> None:
+        self.path, self.main, self.buffers = path, main, buffers
+
+    @classmethod
+    def save(cls, outcome) -> "_FileAnswer | None":
+        """The answer in a file, or None where it is small or no file can be made (then the pipe)."""
+        import tempfile
+
+        raws: list = []
+        try:
+            main = pickle.dumps(outcome, protocol=5, buffer_callback=raws.append)
+            views = [r.raw() for r in raws]
+        except (BufferError, pickle.PicklingError, TypeError, ValueError):
+            return None
+        if len(main) + sum(v.nbytes for v in views) < FILE_ANSWER_BYTES:
+            return None
+        try:
+            fd, path = tempfile.mkstemp(prefix="postproc-answer-", dir=ANSWER_DIR)
+        except OSError:  # no tmpfs here: the pipe
+            return None
+        spans: list[tuple[int, int]] = []
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                at = 0
+                for piece in [memoryview(main)] + views:
+                    pad = -at % cls.ALIGN
+                    fh.write(b"\0" * pad)
+                    at += pad
+                    fh.write(piece)
+                    spans.append((at, piece.nbytes))
+                    at += piece.nbytes
+        except OSError:
+            os.unlink(path)
+            return None
+        return cls(path, spans[0], spans[1:])
+
+    def load(self):
+        try:
+            with open(self.path, "rb") as fh:
+                mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_COPY) if os.fstat(fh.fileno()).st_size else None
+        finally:
+            os.unlink(self.path)
+        if mm is None:
+            raise ValueError("empty answer file")
+        view = memoryview(mm)
+        a, n = self.main
+        return pickle.loads(view[a : a + n], buffers=[view[o : o + k] for o, k in self.buffers])
 
 
 def trim_heap() -> None:

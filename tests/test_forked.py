@@ -279,3 +279,34 @@ def test_trim_heap_gives_freed_memory_back_and_is_a_no_op_without_glibc(monkeypa
         forked.trim_heap()  # nothing to call: nothing happens
     finally:
         forked._malloc_trim.cache_clear()
+
+
+def _large(n: int) -> dict:
+    rng = np.random.default_rng(5)
+    return {"pid": os.getpid(), "rows": rng.normal(size=(n, 6)), "ints": np.arange(n, dtype=np.int64),
+            "strided": np.arange(3 * n, dtype=np.float64)[::3], "text": "x" * n, "small": [1, 2.5, "a"]}
+
+
+@needs_fork
+@pytest.mark.parametrize("answer_dir", ["tmpfs", "missing"])
+def test_a_large_answer_crosses_in_a_file_or_the_pipe(monkeypatch, tmp_path: Path, answer_dir: str) -> None:
+    """Above FILE_ANSWER_BYTES the answer goes through a file (removed once read), its arrays
+    mapped back writable and equal; where no file can be made, through the pipe."""
+    monkeypatch.setattr(forked, "FILE_ANSWER_BYTES", 1 << 16)
+    where = tmp_path / "answers"
+    if answer_dir == "tmpfs":
+        where.mkdir()
+    monkeypatch.setattr(forked, "ANSWER_DIR", str(where))
+    loads = []
+    real = forked._FileAnswer.load
+    monkeypatch.setattr(forked._FileAnswer, "load", lambda self: loads.append(self.path) or real(self))
+    got = forked.start(_large, 50_000).result()
+    want = _large(50_000)
+    assert got["pid"] != os.getpid()
+    for key in ("rows", "ints", "strided"):
+        np.testing.assert_array_equal(got[key], want[key])
+        assert got[key].dtype == want[key].dtype
+    assert got["text"] == want["text"] and got["small"] == want["small"]
+    got["rows"][0, 0] = 1.0  # a private copy-on-write mapping: writable
+    assert len(loads) == (1 if answer_dir == "tmpfs" else 0)
+    assert not where.exists() or not any(where.iterdir())  # no answer file left behind

@@ -181,6 +181,30 @@ def generate_krl(path, robot, *, tool, base, machine=None, external_axes=(), **k
     return gen, tp, name
 
 
+FRONT_END_FORK_BYTES = 4_000_000  # G-code files from this size are read and turned into KRL in a forked child
+
+
+def _file_size(path) -> int:
+    try:
+        return Path(path).stat().st_size
+    except OSError:
+        return 0
+
+
+def _front_end(path, robot_model, tool, base, machine, external_axes, gcode_options):
+    """The KRL Programs of a G-code file (the .src, its .dat where points go there) and the
+    G-code line of each KRL line (int64, 0: written by postproc)."""
+    from postproc.krl import parse_text
+
+    gen, tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, external_axes=external_axes,
+                                 **gcode_options)
+    del tp  # the interpreted G-code is not needed any more
+    programs = [parse_text(gen.src, f"{name}.src", motions=gen.motions)]
+    if gen.dat is not None:
+        programs.append(parse_text(gen.dat, f"{name}.dat"))
+    return programs, np.asarray(gen.line_map, dtype=np.int64)
+
+
 def convert_gcode(
     path,
     robot,
@@ -214,24 +238,25 @@ def convert_gcode(
     ``external_axes``: the cell's linear track and turntables (postproc.external); the
     machine definition maps G-code words to them (``[[external]]``, docs/gcode.md). The
     calibration, collision, trajectory and ``progress`` options are those of
-    ``postproc.pipeline.convert_programs`` (``progress`` is told ``"gcode"`` once the KRL is made).
+    ``postproc.pipeline.convert_programs`` (``progress`` is told ``"gcode"`` once the KRL is made
+    and parsed). A file of FRONT_END_FORK_BYTES or more is read, interpreted and turned into
+    KRL in a forked child (``postproc.forked``; the same result, its temporaries gone with it).
     Raises InputError (exit 2) for what cannot be read or interpreted, with file:line:col."""
     from postproc.kinematics import Robot, load_robot
     from postproc.krl import parse_text
     from postproc.pipeline import Settings, convert_programs, write_atomically
 
+    from postproc import forked
+
     settings = settings or Settings()
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)
-    gen, tp, name = generate_krl(path, robot_model, tool=tool, base=base, machine=machine, external_axes=external_axes,
-                                 **gcode_options)
-    del tp  # the interpreted G-code is not needed any more: its arrays would stay through the conversion
+    front = (path, robot_model, tool, base, machine, external_axes, gcode_options)
+    # a large file's front end runs in a forked child: its many temporaries leave this process's
+    # heap as it was, not fragmented for the whole conversion (and shared with the timing child)
+    big = _file_size(path) >= FRONT_END_FORK_BYTES
+    programs, line_map = forked.start(_front_end, *front, fork=big).result()
     if progress is not None:
         progress("gcode")
-    programs = [parse_text(gen.src, f"{name}.src", motions=gen.motions)]
-    if gen.dat is not None:
-        programs.append(parse_text(gen.dat, f"{name}.dat"))
-    line_map = np.asarray(gen.line_map, dtype=np.int64)  # G-code line of each KRL line (0: written by postproc)
-    del gen  # its texts are the programs' own; a tuple of a million ints is not
     result = convert_programs(
         programs, robot_model, tool=None, base=None, config=config, outdir=outdir, report=None,
         settings=settings, write=write, force=force, source_path=str(path), input_paths=(str(path),),

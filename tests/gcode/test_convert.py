@@ -134,3 +134,23 @@ def test_progress_hears_the_gcode_step_then_the_pipeline(tmp_path: Path) -> None
     heard: list[str] = []
     convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / "out", progress=heard.append)
     assert heard[:2] == ["gcode", "parse"] and heard[-1] == "write"
+
+
+def test_front_end_in_a_forked_child_gives_the_same_program(tmp_path: Path, monkeypatch) -> None:
+    """A large file is read, interpreted and turned into KRL in a forked child: the written
+    program, the problems at G-code lines and the errors are those of the in-process path."""
+    from postproc.gcode import convert as convert_module
+
+    outs = {}
+    for name, limit in (("here", 1 << 60), ("child", 0)):
+        monkeypatch.setattr(convert_module, "FRONT_END_FORK_BYTES", limit)
+        result = convert_gcode(SAMPLE, ROBOT, tool=TOOL, base="3500,0,700,0,0,0", outdir=tmp_path / name, write=False)
+        outs[name] = [(p.line, p.flag, p.message) for p in result.problems]
+        convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / name)
+        bad = tmp_path / "bad.ngc"
+        bad.write_text("G21 G1 X1 F100\nG1 X2 Q#\n")
+        with pytest.raises(InputError) as exc:
+            convert_gcode(bad, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / name)
+        outs[name].append(exc.value.render())
+    assert outs["here"] == outs["child"] and len(outs["here"]) > 1
+    assert (tmp_path / "here" / "demo_part.src").read_bytes() == (tmp_path / "child" / "demo_part.src").read_bytes()
