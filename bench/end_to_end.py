@@ -6,8 +6,8 @@ The program is a spiral and zig-zag on the cone-spiral cell of the KUKA KR 210-2
 <= 1 mm, fixed and varying orientation); ``--gcode`` the same path as a G-code program.
 Prints per-stage time against the budget of issue 10 (at 1M points), the total, points/s,
 the peak RSS of the converting process and the peak memory of it and its children together
-(PSS: pages they share counted once; sampled every 0.1 s from /proc), each size in its own
-process. With timing, the timing stage runs in a child process beside check, emit and verify:
+(PSS: pages they share counted once; sampled every 0.1 s from /proc; with the children's answer
+files on tmpfs while they exist), each size in its own process. With timing, the timing stage runs in a child process beside check, emit and verify:
 its own time is printed, and "time" is the wait for it.
 """
 
@@ -175,11 +175,33 @@ def _pss(pid: int) -> int:
     return total + sum(_pss(c) for c in children)
 
 
+def _answer_files() -> int:
+    """Bytes in the forked children's answer files (``postproc.forked``: tmpfs, memory that no
+    process maps while it is written, so no PSS shows it)."""
+    import os
+
+    from postproc import forked
+
+    total = 0
+    try:
+        with os.scandir(forked.ANSWER_DIR) as it:
+            for entry in it:
+                if entry.name.startswith("postproc-answer-"):
+                    try:
+                        total += entry.stat().st_size
+                    except OSError:
+                        pass
+    except OSError:
+        pass
+    return total
+
+
 def _watch_memory(proc: subprocess.Popen, every_s: float = 0.1) -> int:
-    """The largest PSS of ``proc`` and its children, sampled until it ends (0 without /proc)."""
+    """The largest PSS of ``proc`` and its children plus their answer files in memory, sampled
+    until it ends (0 without /proc)."""
     peak = 0
     while proc.poll() is None:
-        peak = max(peak, _pss(proc.pid))
+        peak = max(peak, _pss(proc.pid) + _answer_files())
         time.sleep(every_s)
     return peak
 

@@ -179,22 +179,21 @@ ANSWER_DIR = "/dev/shm"
 
 
 class _FileAnswer:
-    """A child's answer left in a file on ``ANSWER_DIR`` (tmpfs: memory, no disk); the pipe
-    carries only its name. A pipe moves a few hundred MB/s between two processes, and a
+    """A child's answer left in files on ``ANSWER_DIR`` (tmpfs: memory, no disk); the pipe
+    carries only their names. A pipe moves a few hundred MB/s between two processes, and a
     pickle copies every array twice more: here the arrays are written from their own memory
-    (pickle protocol 5, out-of-band buffers) and read back without a copy, as views of the
-    file mapped copy-on-write; the file is removed as soon as it is mapped."""
+    (pickle protocol 5, out-of-band buffers) into one file and read back without a copy, as
+    views of it mapped copy-on-write; the rest of the pickle goes in a second file, read and
+    dropped. Both are removed as soon as they are open."""
 
     ALIGN = 64
 
-    def __init__(self, path: str, main: tuple[int, int], buffers: list[tuple[int, int]]) -> None:
-        self.path, self.main, self.buffers = path, main, buffers
+    def __init__(self, main_path: str, data_path: str | None, spans: list[tuple[int, int]]) -> None:
+        self.main_path, self.data_path, self.spans = main_path, data_path, spans
 
     @classmethod
     def save(cls, outcome) -> "_FileAnswer | None":
-        """The answer in a file, or None where it is small or no file can be made (then the pipe)."""
-        import tempfile
-
+        """The answer in files, or None where it is small or no file can be made (then the pipe)."""
         raws: list = []
         try:
             main = pickle.dumps(outcome, protocol=5, buffer_callback=raws.append)
@@ -203,37 +202,54 @@ class _FileAnswer:
             return None
         if len(main) + sum(v.nbytes for v in views) < FILE_ANSWER_BYTES:
             return None
+        paths: list[str] = []
         try:
-            fd, path = tempfile.mkstemp(prefix="postproc-answer-", dir=ANSWER_DIR)
-        except OSError:  # no tmpfs here: the pipe
+            main_path = cls._write([memoryview(main)], paths)[0]
+            data_path, spans = None, []
+            if views:
+                spans = cls._write(views, paths, aligned=True)
+                data_path = paths[-1]
+        except OSError:  # no tmpfs here, or full: the pipe
+            for path in paths:
+                os.unlink(path)
             return None
-        spans: list[tuple[int, int]] = []
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                at = 0
-                for piece in [memoryview(main)] + views:
-                    pad = -at % cls.ALIGN
-                    fh.write(b"\0" * pad)
-                    at += pad
-                    fh.write(piece)
-                    spans.append((at, piece.nbytes))
-                    at += piece.nbytes
-        except OSError:
-            os.unlink(path)
-            return None
-        return cls(path, spans[0], spans[1:])
+        return cls(main_path, data_path, spans)
+
+    @classmethod
+    def _write(cls, pieces: list, paths: list[str], aligned: bool = False) -> list:
+        """Write pieces one after the other into a new file (its path appended to ``paths``):
+        the file's path, or with ``aligned`` the (offset, size) of every piece."""
+        import tempfile
+
+        fd, path = tempfile.mkstemp(prefix="postproc-answer-", dir=ANSWER_DIR)
+        paths.append(path)
+        spans = []
+        with os.fdopen(fd, "wb") as fh:
+            at = 0
+            for piece in pieces:
+                pad = -at % cls.ALIGN if aligned else 0
+                fh.write(b"\0" * pad)
+                at += pad
+                fh.write(piece)
+                spans.append((at, piece.nbytes))
+                at += piece.nbytes
+        return spans if aligned else [path]
 
     def load(self):
+        data = None
         try:
-            with open(self.path, "rb") as fh:
-                mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_COPY) if os.fstat(fh.fileno()).st_size else None
+            with open(self.main_path, "rb") as fh:
+                main = fh.read()
+            if self.data_path is not None:
+                with open(self.data_path, "rb") as fh:
+                    if os.fstat(fh.fileno()).st_size:
+                        data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_COPY)
         finally:
-            os.unlink(self.path)
-        if mm is None:
-            raise ValueError("empty answer file")
-        view = memoryview(mm)
-        a, n = self.main
-        return pickle.loads(view[a : a + n], buffers=[view[o : o + k] for o, k in self.buffers])
+            for path in (self.main_path, self.data_path):
+                if path is not None:
+                    os.unlink(path)
+        view = memoryview(data) if data is not None else memoryview(b"")
+        return pickle.loads(main, buffers=[view[o : o + k] for o, k in self.spans])
 
 
 def trim_heap() -> None:

@@ -299,7 +299,7 @@ def test_a_large_answer_crosses_in_a_file_or_the_pipe(monkeypatch, tmp_path: Pat
     monkeypatch.setattr(forked, "ANSWER_DIR", str(where))
     loads = []
     real = forked._FileAnswer.load
-    monkeypatch.setattr(forked._FileAnswer, "load", lambda self: loads.append(self.path) or real(self))
+    monkeypatch.setattr(forked._FileAnswer, "load", lambda self: loads.append(self.main_path) or real(self))
     got = forked.start(_large, 50_000).result()
     want = _large(50_000)
     assert got["pid"] != os.getpid()
