@@ -50,6 +50,18 @@ def token_values(b: np.ndarray, digit_at: np.ndarray, tok_start: np.ndarray, tok
     return values
 
 
+def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and ends (exclusive) of the runs of True in ``mask`` (n,) bool, in order."""
+    edge = mask[1:] != mask[:-1]
+    starts = np.flatnonzero(edge & mask[1:]) + 1
+    ends = np.flatnonzero(edge & mask[:-1]) + 1
+    if mask.size and mask[0]:
+        starts = np.concatenate(([0], starts))
+    if mask.size and mask[-1]:
+        ends = np.concatenate((ends, [mask.size]))
+    return starts, ends
+
+
 def dots_in(b: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points in each run ``b[starts:ends]``: their number, and where the first is (-1: none)."""
     is_dot = b == _DOT

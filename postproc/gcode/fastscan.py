@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from postproc.decimals import dots_in, token_values
+from postproc.decimals import dots_in, runs, token_values
 from postproc.gcode.ir import TABLE_LETTERS, WordTable
 
 MIN_CHARS = 100_000  # below this the regular-expression scan is as fast
@@ -129,13 +129,7 @@ def _scan_chunk(text: str, b: np.ndarray, offset: int, n_lines: int) -> tuple[Wo
 
     # tokens: maximal runs of [0-9.], with a sign directly before them
     numch = _NUMCH[b]
-    edge = numch[1:] != numch[:-1]
-    starts = np.flatnonzero(edge & numch[1:]) + 1
-    ends = np.flatnonzero(edge & numch[:-1]) + 1
-    if numch[0]:
-        starts = np.concatenate(([0], starts))
-    if numch[-1]:
-        ends = np.concatenate((ends, [n]))
+    starts, ends = runs(numch)
     has_sign = (starts > 0) & _SIGN[b[np.maximum(starts - 1, 0)]]
     tok_start = starts - has_sign
     n_dot, dot_at = dots_in(b, starts, ends)

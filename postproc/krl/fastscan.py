@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from postproc.decimals import MAX_DIGITS, dots_in, token_values
+from postproc.decimals import MAX_DIGITS, dots_in, runs, token_values
 from postproc.krl.ir import MASK_S, MASK_T, N_SLOTS, ST_MAX
 
 MIN_LINES = 2000  # below this the line-by-line path is as fast
@@ -197,13 +197,7 @@ def _scan_chunk(text: str, line_scanner, index: tuple[np.ndarray, np.ndarray] | 
     numch = (cls & 3) != 0
     # runs of [0-9.]: one start and one end each, in order; a run that starts inside a
     # name ("E1", "B010") is not a number token
-    edge = numch[1:] != numch[:-1]
-    run_starts = np.flatnonzero(edge & numch[1:]) + 1
-    run_ends = np.flatnonzero(edge & numch[:-1]) + 1
-    if numch[0]:
-        run_starts = np.concatenate(([0], run_starts))
-    if numch[-1]:
-        run_ends = np.concatenate((run_ends, [n]))
+    run_starts, run_ends = runs(numch)
     before = run_starts - 1
     prev_cls = np.where(before >= 0, cls[np.maximum(before, 0)], 0)
     is_token = (prev_cls & 5) == 0  # not after a letter or digit of a name
