@@ -395,9 +395,15 @@ def convert_programs(
     cell = make_cell(tool, base, config, external_axes)
     calib = None
     if calibration is not None:
-        from postproc.calibration import load_calibration
+        from postproc.calibration.files import Calibration, load_calibration
 
-        calib = load_calibration(calibration, robot_model)
+        if isinstance(calibration, Calibration):  # loaded by the caller (the G-code front end's wait)
+            if calibration.robot_id != robot_model.id:
+                raise InputError(f"{calibration.path}: calibration of {calibration.robot_id!r} cannot be used "
+                                 f"with robot {robot_model.id!r}")
+            calib, calibration = calibration, calibration.path
+        else:
+            calib = load_calibration(calibration, robot_model)
     toolpath = extract(programs, cell, robot_model)
     step("extract")
     pre_problems: list[Problem] = []

@@ -254,7 +254,16 @@ def convert_gcode(
     # a large file's front end runs in a forked child: its many temporaries leave this process's
     # heap as it was, not fragmented for the whole conversion (and shared with the timing child)
     big = _file_size(path) >= FRONT_END_FORK_BYTES
-    programs, line_map = forked.start(_front_end, *front, fork=big).result()
+    pending = forked.start(_front_end, *front, fork=big)
+    if pending.forked and calibration is not None:  # read while the child works
+        from postproc.calibration import load_calibration
+
+        try:
+            calibration = load_calibration(calibration, robot_model)
+        except BaseException:
+            pending.cancel()
+            raise
+    programs, line_map = pending.result()
     if progress is not None:
         progress("gcode")
     result = convert_programs(

@@ -154,3 +154,21 @@ def test_front_end_in_a_forked_child_gives_the_same_program(tmp_path: Path, monk
         outs[name].append(exc.value.render())
     assert outs["here"] == outs["child"] and len(outs["here"]) > 1
     assert (tmp_path / "here" / "demo_part.src").read_bytes() == (tmp_path / "child" / "demo_part.src").read_bytes()
+
+
+def test_calibration_read_beside_the_forked_front_end(tmp_path: Path, monkeypatch) -> None:
+    """With the front end in a child, the calibration is read meanwhile: the same program,
+    the report names the file, and a calibration of another robot is refused as before."""
+    from postproc.gcode import convert as convert_module
+
+    cal = ROOT / "samples" / "calibration" / "kr210_2_geometric.toml"
+    texts, reports = [], []
+    for limit in (1 << 60, 0):
+        monkeypatch.setattr(convert_module, "FRONT_END_FORK_BYTES", limit)
+        out = tmp_path / str(limit)
+        convert_gcode(SAMPLE, ROBOT, tool=TOOL, base=BASE, outdir=out, calibration=cal, report=out / "r.json")
+        texts.append((out / "demo_part.src").read_bytes())
+        reports.append(json.loads((out / "r.json").read_text())["calibration"])
+        with pytest.raises(InputError, match="cannot be used with robot"):
+            convert_gcode(SAMPLE, "kuka_kr16_2", tool=TOOL, base=BASE, outdir=out, calibration=cal)
+    assert texts[0] == texts[1] and reports == [str(cal), str(cal)]
