@@ -149,7 +149,7 @@ def scan(text: str, motions: FastLines | None = None) -> FastLines:
         motions = _scan_motions(text)
     eq_lines = _lines_with(text, "=")
     assigned = _scan_point_assignments(text, eq_lines) + _scan_scalar_assignments(text, eq_lines)
-    if "CIRC" in text or "circ" in text or "Circ" in text:
+    if _may_have_circ(text):
         assigned += _scan_circ(text)
     if not assigned:
         return motions
@@ -438,6 +438,20 @@ def _aggregate_at(body: str, body_start: int):
         fields.append(Field(fm.group(1).upper(), number, body_start + pos + fm.start(2), body_start + pos + fm.end(2)))
         pos += len(piece) + 1
     return Aggregate(None, tuple(fields))
+
+
+def _may_have_circ(text: str) -> bool:
+    """Whether a line may start with CIRC or SCIRC (as written: CIRC, circ, Circ): the CIRC
+    scan reads the whole text, and ``$CIRC_TYPE = #BASE`` alone must not make it run. Lines it
+    does not see go to the grammar, which gives the same statement."""
+    for word in ("CIRC", "circ", "Circ"):
+        at = text.find(word)
+        while at >= 0:
+            head = text[text.rfind("\n", 0, at) + 1 : at].strip(" \t")
+            if head in ("", "S", "s"):
+                return True
+            at = text.find(word, at + 4)
+    return False
 
 
 def _scan_circ(text: str) -> list[tuple[int, int, object]]:

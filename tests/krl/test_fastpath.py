@@ -220,3 +220,28 @@ def test_chunk_columns_join_as_concatenation_when_they_outgrow_the_bound() -> No
             assert got[k].dtype == v.dtype, (capacity, k)
             assert np.array_equal(got[k], v), (capacity, k)
     assert _Columns(5).columns()["values"].shape == (0, _empty_columns()["values"].shape[1])
+
+
+@pytest.mark.parametrize("text, may", [
+    ("$CIRC_TYPE = #BASE\nLIN {X 1}\n", False),
+    ("$circ_mode.target_pt.ori = #INTERPOLATE\n", False),
+    ("CIRC {X 1, Y 2}, {X 3, Y 4}\n", True),
+    ("  SCIRC {X 1}, {X 2} C_DIS\n", True),
+    ("$CIRC_TYPE = #BASE\n\tcirc {x 1}, {x 2}\n", True),
+    ("; a comment about CIRC\nLIN {X 1}\n", False),
+    ("", False),
+])
+def test_the_circ_scan_runs_only_where_a_line_may_start_with_circ(text: str, may: bool) -> None:
+    """The CIRC scan reads the whole text: a $CIRC_TYPE line or a comment must not start it;
+    a CIRC or SCIRC line must (a spelling it does not look for goes to the grammar, same IR)."""
+    from postproc.krl.fastpath import _may_have_circ
+
+    assert _may_have_circ(text) is may
+
+
+def test_circ_lines_after_circ_type_are_fast_rows_as_before() -> None:
+    from postproc.krl import parse_text
+
+    text = "DEF t( )\n$CIRC_TYPE = #BASE\nLIN {X 0, Y 0, Z 0}\nCIRC {X 1, Y 1, Z 0}, {X 2, Y 0, Z 0} C_DIS\nEND\n"
+    fast, slow = parse_text(text, "t.src"), parse_text(text, "t.src", use_fast_path=False)
+    assert fast.same_ir(slow)
