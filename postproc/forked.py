@@ -154,6 +154,7 @@ def start(fn: Callable[..., Any], *args: Any, fork: bool = True) -> Pending:
             os.close(read_fd)
             trim_heap()
             outcome = _call(fn, args)
+            trim_heap()  # the work's freed arrays leave before the answer is written beside them
             # an answer that cannot be pickled is not sent: the caller then computes it itself
             answer = _FileAnswer.save(outcome)
             if answer is not None:
