@@ -143,7 +143,6 @@ def result_json(result) -> dict:
 _DEF_NAME = re.compile(rb"^\s*(?:GLOBAL\s+)?DEF\s+([A-Za-z_$][A-Za-z0-9_$]*)", re.IGNORECASE | re.MULTILINE)
 
 
-
 def _convert_one(path: str, opts: dict):
     robot = opts["robot"]
     rest = {k: v for k, v in opts.items() if k not in ("robot", "gcode")}

@@ -242,11 +242,9 @@ def convert_gcode(
     and parsed). A file of FRONT_END_FORK_BYTES or more is read, interpreted and turned into
     KRL in a forked child (``postproc.forked``; the same result, its temporaries gone with it).
     Raises InputError (exit 2) for what cannot be read or interpreted, with file:line:col."""
-    from postproc.kinematics import Robot, load_robot
-    from postproc.krl import parse_text
-    from postproc.pipeline import Settings, convert_programs, write_atomically
-
     from postproc import forked
+    from postproc.kinematics import Robot, load_robot
+    from postproc.pipeline import Settings, convert_programs, write_atomically
 
     settings = settings or Settings()
     robot_model = robot if isinstance(robot, Robot) else load_robot(robot)

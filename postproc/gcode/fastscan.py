@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from postproc.decimals import dots_in, runs, token_values
-from postproc.gcode.ir import TABLE_LETTERS, WordTable
+from postproc.gcode.ir import LINE_ORDER, TABLE_LETTERS, WordTable
 
 MIN_CHARS = 100_000  # below this the regular-expression scan is as fast
 CHUNK_CHARS = 500_000
@@ -34,6 +34,8 @@ _SIGN = np.zeros(256, dtype=bool)
 _SIGN[[ord("+"), ord("-")]] = True
 _HASH, _ZERO, _NL = 35, 48, 10
 _N_ROLE, _G_ROLE = -2, -1  # roles of a token besides the TABLE_LETTERS columns
+# fastpath.PLAIN_RE's groups: 1 N, 2 G, then the LINE_ORDER letters
+_ROLE_OF_GROUP = {1: _N_ROLE, 2: _G_ROLE} | {3 + k: TABLE_LETTERS.index(c) for k, c in enumerate(LINE_ORDER)}
 
 
 def scan(text: str, n_lines: int) -> tuple[WordTable, np.ndarray] | None:
@@ -123,9 +125,8 @@ def _scan_chunk(text: str, b: np.ndarray, offset: int, n_lines: int) -> tuple[Wo
     nl = np.flatnonzero(b == _NL)[: n_lines - 1]
     line_start = np.concatenate(([0], nl + 1))
     line_end = np.concatenate((nl, [n]))
-    if n == 0:  # blank lines only
-        table, slow = fastpath.scan_lines("\n" * (n_lines - 1), n_lines)
-        return table, np.asarray(slow, dtype=np.int64)
+    if n == 0:  # one empty line: neither a row nor the grammar's
+        return WordTable.empty(), np.zeros(0, np.int64)
 
     # tokens: maximal runs of [0-9.], with a sign directly before them
     numch = _NUMCH[b]
@@ -134,7 +135,8 @@ def _scan_chunk(text: str, b: np.ndarray, offset: int, n_lines: int) -> tuple[Wo
     tok_start = starts - has_sign
     n_dot, dot_at = dots_in(b, starts, ends)
     n_dig = ends - starts - n_dot
-    tok_line = np.cumsum(b == _NL, dtype=np.int32)[tok_start]  # newlines before the token
+    line_of = np.cumsum(b == _NL, dtype=np.int32)  # line of every byte (newlines before it and itself)
+    tok_line = line_of[tok_start]
     # a token that one number does not make, or that touches the next one ("1-2"), is read by
     # the regular expression: its line is declined
     odd = (n_dig == 0) | (n_dot > 1)
@@ -144,7 +146,8 @@ def _scan_chunk(text: str, b: np.ndarray, offset: int, n_lines: int) -> tuple[Wo
     declined = np.zeros(n_lines, dtype=bool)
     declined[tok_line[odd]] = True
     # a '#' of the text (a LinuxCNC parameter) would read as a token in the skeleton
-    declined[np.searchsorted(line_start, np.flatnonzero(b == _HASH), side="right") - 1] = True
+    declined[line_of[b == _HASH]] = True
+    del line_of
 
     # skeletons: every token one '#'
     in_tok = numch
@@ -256,16 +259,7 @@ def _roles(skeleton: bytes, plain_re) -> dict[int, int] | None:
             continue
         if pos not in at:
             return None
-        roles[at.index(pos)] = _N_ROLE if group == 1 else _G_ROLE if group == 2 else TABLE_LETTERS.index(_LETTER_OF[group])
+        roles[at.index(pos)] = _ROLE_OF_GROUP[group]
     if len(roles) != len(at):
         return None
     return roles
-
-
-def _letter_groups() -> dict[int, str]:
-    from postproc.gcode.ir import LINE_ORDER
-
-    return {3 + k: c for k, c in enumerate(LINE_ORDER)}  # PLAIN_RE: 1 N, 2 G, then LINE_ORDER
-
-
-_LETTER_OF = _letter_groups()

@@ -632,6 +632,7 @@ def _motion_lines(text: str, loop_lines: list[str], blocks_written: tuple, slots
     (the scan decides those). ``tests/gcode/test_krlgen_motions.py``: the same as the scan."""
     from postproc.krl.fastpath import FastLines, _scan_motions
     from postproc.krl.ir import APPROX_KINDS, MOTION_KINDS, N_SLOTS
+    from postproc.krl.textindex import ascii_index
 
     where, out_lines, written, exact = blocks_written
     values = np.full((written.size, N_SLOTS), np.nan)
@@ -642,8 +643,10 @@ def _motion_lines(text: str, loop_lines: list[str], blocks_written: tuple, slots
             return None
         values[:, slot] = got
         mask |= 1 << slot
-    data = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
-    breaks = np.flatnonzero(data == 10)
+    index = ascii_index(text)  # cached: the parser's scans of the same text read it too
+    if index is None:  # an M-code template that is not ASCII: the scan decides
+        return None
+    breaks = index[1]
     line_start = np.concatenate(([0], breaks[:-1] + 1))  # the text ends with a line break
     line_end = breaks
     m = written.size
@@ -929,8 +932,8 @@ class _FrameRows:
     Equal texts are equal rows (a field's text ends where the next label's ',' begins), so
     rows compare whole; a block of rows is copied out with the NULs deleted."""
 
-    def __init__(self, mat: np.ndarray, head: int, tail: int, suffix: slice) -> None:
-        self.slots: list[tuple[int, _Numbers]] = []  # (MotionTable slot, its numbers) per column
+    def __init__(self, mat: np.ndarray, head: int, tail: int, suffix: slice, slots: list[tuple[int, "_Numbers"]]) -> None:
+        self.slots = slots  # (MotionTable slot, its numbers) per column
         self.mat = mat
         self.rows = int(mat.shape[0])
         self.head = head  # chars of the prefix
@@ -1005,9 +1008,7 @@ def _frame_rows(values: np.ndarray, decimals: int, ext: np.ndarray | None = None
         sub[:] = template
         for col, numbers in fields:
             numbers.write(sub, col, lo)
-    out = _FrameRows(mat, len(prefix), len(suffix) + 1, suffix_cols)
-    out.slots = slots
-    return out
+    return _FrameRows(mat, len(prefix), len(suffix) + 1, suffix_cols, slots)
 
 
 __all__ = ["DEFAULT_MCODES", "Generated", "KrlOptions", "LineMap", "generate", "krl_comment", "krl_name"]

@@ -85,7 +85,7 @@ def verify(
     exceed = max(0.0, top - 1.0)
     ver = Verification(float(rate_hz), part.count, part.vr, part.ar, float(part.tr), exceed, float(tolerance),
                        bool(exceed <= tolerance), part.jerk, worst)
-    return Findings(ver, part.hot[:HOT_MAX] if part.hot.size > HOT_MAX else part.hot)
+    return Findings(ver, part.hot)
 
 
 HOT_MAX = 200_000  # sample times collected for re-planning, at most
@@ -121,8 +121,9 @@ def _join(a: _Part, b: _Part, rate_hz: float) -> _Part:
 
 
 def _scan(sampler: "Sampler", inv_v: np.ndarray, inv_a: np.ndarray, rate_hz: float, chunk: int, refine_at, rtcp,
-          a_lo: int, a_hi: int) -> _Part:
-    """The samples [a_lo, a_hi), chunk by chunk (chunks start at multiples of ``chunk``)."""
+          first: int, stop: int) -> _Part:
+    """The samples [first, stop), chunk by chunk (chunks start at multiples of ``chunk``); at
+    most HOT_MAX collected times."""
     n = inv_v.shape[0]
     vr = np.zeros(n)
     ar = np.zeros(n)
@@ -134,15 +135,15 @@ def _scan(sampler: "Sampler", inv_v: np.ndarray, inv_a: np.ndarray, rate_hz: flo
     hot: list[np.ndarray] = []
     hot_n = 0
     dt = 1.0 / rate_hz
-    for a0 in range(a_lo, a_hi, chunk):
-        c = sampler.rows(a0, min(a_hi, a0 + chunk), rate_hz)
+    for a0 in range(first, stop, chunk):
+        c = sampler.rows(a0, min(stop, a0 + chunk), rate_hz)
         m = c.m
         count += m
         # joint ratios per axis: the largest |value| of each row
         v_hi, v_lo = c.qd.max(axis=1), c.qd.min(axis=1)
-        a_hi_, a_lo_ = c.qdd.max(axis=1), c.qdd.min(axis=1)
+        a_hi, a_lo = c.qdd.max(axis=1), c.qdd.min(axis=1)
         cv = np.maximum(v_hi, -v_lo) * inv_v
-        ca = np.maximum(a_hi_, -a_lo_) * inv_a
+        ca = np.maximum(a_hi, -a_lo) * inv_a
         if c.rt is not None:
             ct = float(c.rt.max())
             if ct != ct:  # NaN: a TCP speed that could not be computed fails the check

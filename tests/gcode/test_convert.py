@@ -139,8 +139,19 @@ def test_progress_hears_the_gcode_step_then_the_pipeline(tmp_path: Path) -> None
 def test_front_end_in_a_forked_child_gives_the_same_program(tmp_path: Path, monkeypatch) -> None:
     """A large file is read, interpreted and turned into KRL in a forked child: the written
     program, the problems at G-code lines and the errors are those of the in-process path."""
+    from postproc import forked
     from postproc.gcode import convert as convert_module
 
+    started = []
+    real_start = forked.start
+
+    def spy(fn, *args, **kw):
+        pending = real_start(fn, *args, **kw)
+        if fn is convert_module._front_end:
+            started.append(pending.forked)
+        return pending
+
+    monkeypatch.setattr(forked, "start", spy)
     outs = {}
     for name, limit in (("here", 1 << 60), ("child", 0)):
         monkeypatch.setattr(convert_module, "FRONT_END_FORK_BYTES", limit)
@@ -153,6 +164,8 @@ def test_front_end_in_a_forked_child_gives_the_same_program(tmp_path: Path, monk
             convert_gcode(bad, ROBOT, tool=TOOL, base=BASE, outdir=tmp_path / name)
         outs[name].append(exc.value.render())
     assert outs["here"] == outs["child"] and len(outs["here"]) > 1
+    if forked.can_fork():  # the "child" runs really were in a child, the "here" ones not
+        assert started == [False] * 3 + [True] * 3
     assert (tmp_path / "here" / "demo_part.src").read_bytes() == (tmp_path / "child" / "demo_part.src").read_bytes()
 
 
@@ -172,3 +185,19 @@ def test_calibration_read_beside_the_forked_front_end(tmp_path: Path, monkeypatc
         with pytest.raises(InputError, match="cannot be used with robot"):
             convert_gcode(SAMPLE, "kuka_kr16_2", tool=TOOL, base=BASE, outdir=out, calibration=cal)
     assert texts[0] == texts[1] and reports == [str(cal), str(cal)]
+
+
+def test_a_loaded_calibration_of_another_robot_is_refused(tmp_path: Path) -> None:
+    """convert_programs takes a Calibration already read (as convert_gcode passes it): it is
+    checked against the robot as a calibration file is."""
+    from postproc.calibration import load_calibration
+    from postproc.krl import parse_text
+    from postproc.pipeline import convert_programs
+
+    cal = load_calibration(ROOT / "samples" / "calibration" / "kr210_2_geometric.toml")
+    gen, _, name = generate_krl(SAMPLE, ROBOT, tool=TOOL, base=BASE)
+    programs = [parse_text(gen.src, f"{name}.src")]
+    with pytest.raises(InputError, match="cannot be used with robot 'kuka_kr16_2'"):
+        convert_programs(programs, "kuka_kr16_2", outdir=tmp_path / "a", calibration=cal)
+    ok = convert_programs(programs, ROBOT, outdir=tmp_path / "b", calibration=cal)
+    assert ok.status == "written" and ok.calibration == cal.path
