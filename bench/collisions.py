@@ -101,7 +101,7 @@ def write_cell(folder: Path) -> Path:
 
 def raster(robot, rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Joints (N, 6), lines, continuous flags and the tool of ``rows`` raster rows over the workpiece."""
-    tool = pose_from_xyzabc([300, 0, 0, 0, 0, 0])
+    tool = pose_from_xyzabc([0, 0, 300, 0, -90, 0])
     down = [0, 90, 0]  # tool X (the punch) pointing down
     seed = np.deg2rad([0, -60, 100, 0, 50, 0])
     z_work, z_lift = 760.0, 1000.0

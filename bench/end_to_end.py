@@ -75,7 +75,7 @@ def _path(n: int):
 
 def generate(n: int, path: Path) -> None:
     X, Y, Z, B = _path(n)
-    lines = ["DEF bench( )", "$BASE = {X 2432.5, Y 0, Z 300, A 0, B 0, C 180}", "$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}",
+    lines = ["DEF bench( )", "$BASE = {X 2432.5, Y 0, Z 300, A 0, B 0, C 180}", "$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}",
              "PTP {A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0}", f"PTP {{X {X[0]:.3f}, Y {Y[0]:.3f}, Z -50, A 90, B -89.644, C 90}}",
              "$VEL.CP = 0.1"]
     body = [f"LIN {{X {x:.3f}, Y {y:.3f}, Z {zz:.3f}, A 90, B {b:.3f}, C 90}} C_DIS" for x, y, zz, b in zip(X, Y, Z, B)]
@@ -135,7 +135,7 @@ def run_one(n: int, calibration: bool, timing: bool, gcode: bool) -> dict:
             generate_gcode(n, src)
         t0 = time.perf_counter()
         stages = _Stages()  # "gcode": G-code to KRL, "parse": the KRL parse, then the pipeline's stages
-        result = convert_gcode(src, "kuka_kr210_2", tool="300,0,0,0,0,0", base="2000,0,300,0,0,0", outdir=tmp / "out",
+        result = convert_gcode(src, "kuka_kr210_2", tool="0,0,300,0,-90,0", base="2000,0,300,0,0,0", outdir=tmp / "out",
                                force=True, settings=settings, calibration=cal, progress=stages)
     else:
         src = tmp / "bench.src"

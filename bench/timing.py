@@ -26,7 +26,7 @@ from postproc.kinematics.frames import invert_transforms
 from postproc.timing import time_parameterize
 
 BASE = (2432.5, 0.0, 300.0, 0.0, 0.0, 180.0)
-TOOL = (300.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+TOOL = (0.0, 0.0, 300.0, 0.0, -90.0, 0.0)
 
 
 def spiral(n: int, step: float = 0.45, top_radius: float = 60.0, wall_deg: float = 50.0, depth: float = 40.0) -> np.ndarray:

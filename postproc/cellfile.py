@@ -3,7 +3,7 @@
 It holds what a CAM plugin would otherwise repeat on every call, so the call is short::
 
     robot = "kuka_kr210_2"
-    tool = [300, 0, 0, 0, 0, 0]          # X, Y, Z mm, A, B, C deg (or "300,0,0,0,0,0")
+    tool = [0, 0, 300, 0, -90, 0]        # X, Y, Z mm, A, B, C deg (or "0,0,300,0,-90,0")
     base = [2432.5, 0, 300, 0, 0, 180]
     config = "config.dat"                # TOOL_DATA / BASE_DATA; paths relative to this file
     calibration = "calibration.toml"

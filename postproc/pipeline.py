@@ -1,6 +1,6 @@
 """The convert pipeline: files in, stages in order, files out. Also the Python API.
 
-    result = postproc.convert("part.src", robot="kuka_kr210_2", tool="300,0,0,0,0,0")
+    result = postproc.convert("part.src", robot="kuka_kr210_2", tool="0,0,300,0,-90,0")
 
 Stages are pure (``extract``, ``configure``, ``check``, ``write_krl``, ``report``); this
 module reads the inputs and writes the outputs, atomically: every output is written to

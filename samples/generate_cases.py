@@ -8,7 +8,9 @@
 - ``dat_points.src`` + ``.dat``: targets declared in the .dat, S/T given for the PTP points,
   the second PTP asking for the elbow-down configuration (a configuration change between runs).
 
-All on the KUKA KR 210-2, BASE = the robot's base, TOOL a 300 mm punch along the flange X axis.
+All on the KUKA KR 210-2, BASE = the robot's base, TOOL a 300 mm punch along the flange
+axis ($FLANGE Z), taught as {X 0, Y 0, Z 300, A 0, B -90, C 0} so that its X axis (KUKA's
+working direction) points out of it.
 Targets are made from joint values through the robot's forward kinematics, so they are reachable.
 """
 
@@ -22,7 +24,7 @@ from postproc.kinematics import load_robot, xyzabc_from_pose
 from postproc.kinematics.frames import pose_from_xyzabc
 
 ROBOT = load_robot("kuka_kr210_2")
-TOOL = (300.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+TOOL = (0.0, 0.0, 300.0, 0.0, -90.0, 0.0)  # along the flange axis, X (working direction) out: as a KUKA user teaches it
 HEAD = [
     "&ACCESS RVP",
     "&REL 1",
@@ -35,8 +37,14 @@ def tcp(q_deg) -> np.ndarray:
     return xyzabc_from_pose(flange @ pose_from_xyzabc(TOOL))
 
 
+def f3(x: float) -> str:
+    """Three decimals, never '-0.000' (a rounded zero has no sign)."""
+    s = f"{x:.3f}"
+    return "0.000" if s == "-0.000" else s
+
+
 def agg(v, extra: str = "") -> str:
-    return "{" + ", ".join(f"{k} {x:.3f}" for k, x in zip("XYZABC", v)) + extra + "}"
+    return "{" + ", ".join(f"{k} {f3(x)}" for k, x in zip("XYZABC", v)) + extra + "}"
 
 
 def program(name: str, body: list[str]) -> str:
@@ -53,7 +61,7 @@ def program(name: str, body: list[str]) -> str:
 
 def e6pos(v, st: str = "") -> str:
     """An E6POS aggregate as KSS writes it in a .dat: no blanks, S/T after C, then E1..E6."""
-    return "{" + ",".join(f"{k} {x:.3f}" for k, x in zip("XYZABC", v)) + st.replace(", ", ",") + ",E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}"
+    return "{" + ",".join(f"{k} {f3(x)}" for k, x in zip("XYZABC", v)) + st.replace(", ", ",") + ",E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}"
 
 
 def st_text(q_deg) -> str:
@@ -107,7 +115,7 @@ def main(folder: Path) -> None:
         f"DECL E6POS XP2={e6pos(p_up[1])}",
         f"DECL E6POS XP3={e6pos(p_up[2])}",
         f"DECL E6POS XP4={e6pos(p_down, ',S 0')}",
-        "DECL POS XP5={" + ",".join(f"{k} {x:.3f}" for k, x in zip("XYZABC", p_down2)) + "}",
+        "DECL POS XP5={" + ",".join(f"{k} {f3(x)}" for k, x in zip("XYZABC", p_down2)) + "}",
         "ENDDAT",
         "",
     ]

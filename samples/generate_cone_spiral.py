@@ -8,7 +8,8 @@ The cell: with R = Rz(A)·Ry(B)·Rx(C) those angles point the tool's X axis (its
 direction) along +Z of BASE, so BASE has its Z axis pointing down (C 180): the punch
 points down at the sheet, and going deeper is +Z in BASE. BASE origin: the top centre
 of the part, 2432.5 mm in front of the robot, 300 mm above its base plate. TOOL: a
-punch 300 mm long along the flange's X axis.
+punch 300 mm long along the flange axis ($FLANGE Z), taught as {X 0, Y 0, Z 300, A 0,
+B -90, C 0}: its X axis, KUKA's working direction, points out of the punch.
 
 Run ``python samples/generate_cone_spiral.py`` to regenerate (deterministic).
 """
@@ -46,7 +47,7 @@ def spiral() -> np.ndarray:
 
 
 BASE = (2432.5, 0.0, 300.0, 0.0, 0.0, 180.0)
-TOOL = (300.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+TOOL = (0.0, 0.0, 300.0, 0.0, -90.0, 0.0)  # along the flange axis, X (working direction) out: as a KUKA user teaches it
 
 
 def status_turn(xyzabc) -> tuple[str, str]:

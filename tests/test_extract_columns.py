@@ -119,7 +119,7 @@ def test_flange_rows_give_extracts_poses_bit_for_bit() -> None:
     from postproc.extract import flange_rows
     from postproc.krl import parse_text
 
-    lines = ["DEF p()", "$BASE = {X 0, Y 0, Z 0, A 0, B 0, C 0}", "$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}",
+    lines = ["DEF p()", "$BASE = {X 0, Y 0, Z 0, A 0, B 0, C 0}", "$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}",
              "PTP {A1 0, A2 -90, A3 90, A4 0, A5 10, A6 0, E1 100, E2 0}"]
     for k in range(40):
         if k == 20:

@@ -60,7 +60,7 @@ def test_cli_never_crashes(tmp_path_factory, data: bytes) -> None:
     tmp = tmp_path_factory.mktemp("fuzz")
     src = tmp / "fuzz.src"
     src.write_bytes(data)
-    code = main(["convert", str(src), "--robot", "kuka_kr210_2", "-o", str(tmp / "out"), "--tool", "300,0,0,0,0,0", "--base", "0,0,0,0,0,0"])
+    code = main(["convert", str(src), "--robot", "kuka_kr210_2", "-o", str(tmp / "out"), "--tool", "0,0,300,0,-90,0", "--base", "0,0,0,0,0,0"])
     assert code in (0, 1, 2), code  # 3 would be an internal error
     assert src.read_bytes() == data
     if code != 0:

@@ -1,9 +1,9 @@
 """Calibration files: TOML, written by ``postproc calibrate`` and read by ``convert --calibration``.
 
-Schema (format 1; lengths in mm, angles in degrees; every key is checked, unknown keys and
+Schema (format 2; flange-frame values in KUKA's $FLANGE, Z out of the flange; lengths in mm, angles in degrees; every key is checked, unknown keys and
 wrong units are refused with the dotted key named)::
 
-    format = 1
+    format = 2
     kind = "postproc-calibration"
     robot = "kuka_kr125_2"            # must be the robot it is used with
     model = "geometric"               # geometric | errormap | polynomial
@@ -29,7 +29,7 @@ wrong units are refused with the dotted key named)::
 
     [errormap]
     method = "linear"                 # linear | cubic | rbf
-    abc_deg = [0, 90, 0]              # tool orientation of the measurement (KUKA A, B, C)
+    abc_deg = [180, 0, 180]           # tool orientation of the measurement (KUKA A, B, C; flange Z down)
     max_angle_deg = 10.0
     status = 2                        # optional KUKA S (bits 0..2) the map is valid for
     x_mm = [...]; y_mm = [...]; z_mm = [...]   # grid axes (linear, cubic)
@@ -73,7 +73,15 @@ from postproc.kinematics import Robot, load_robot
 from postproc.kinematics.frames import abc_from_rotation, rotation_from_abc
 from postproc.tomlreader import load_toml
 
-FORMAT = 1
+FORMAT = 2
+#: What a format 1 file needs: it held flange-frame values with the KUKA flange X out of the flange.
+FORMAT_1_CONVERSION = (
+    "format 1 is no longer read: its flange-frame values put a KUKA robot's flange X out of the flange, and "
+    "KUKA's $FLANGE has Z out of the flange. Recalibrate, or convert a KUKA robot's file: frame.tool_point_mm "
+    "(x, y, z) -> (-z, y, x), the geometric parameters tool.x, tool.y, tool.z likewise, polynomial.marker2flange "
+    "T -> Ry(-90 deg)·T, errormap.abc_deg and polynomial.r_centre_abc_deg R -> R·Ry(+90 deg); then write "
+    "format = 2. Another vendor's file only needs format = 2"
+)
 KIND = "postproc-calibration"
 MODELS = ("geometric", "errormap", "polynomial")
 UNITS = "mm, deg"
@@ -350,6 +358,8 @@ def load_calibration(path: str | Path, robot: Robot | str | None = None) -> Cali
     if rd.text(doc, "kind", "", KIND) != KIND:
         raise rd.fail("kind", f"not a calibration file (kind must be {KIND!r})")
     fmt = rd.num(doc, "format", "")
+    if fmt == 1:
+        raise rd.fail("format", FORMAT_1_CONVERSION)
     if fmt != FORMAT:
         raise rd.fail("format", f"unsupported format {fmt:g} (this version reads {FORMAT})")
     units = rd.text(doc, "units", "", UNITS)

@@ -3,7 +3,7 @@
 Measured poses (one row per pose; ``docs/calibration.md``)::
 
     # robot: kuka_kr125_2            optional metadata lines "# key: value" before the header
-    # tool_point_mm: 250, 60, -40     nominal measured point in the flange frame
+    # tool_point_mm: 40, 60, 250      nominal measured point in the flange frame (format 2: Z out)
     id,a1,a2,a3,a4,a5,a6,x,y,z,a,b,c,temperature
     1,10.5,-80.2,95.1,3.0,40.2,-12.0,1234.567,-88.123,654.321,12.0,85.0,-3.0,21.4
 
@@ -153,6 +153,28 @@ def _split_meta(text: str) -> tuple[dict[str, str], list[int]]:
     return meta, data_lines
 
 
+#: Measurement CSV format, the ``# format:`` metadata line. 2: flange-frame values (``tool_point_mm``,
+#: the orientation columns a, b, c) in KUKA's $FLANGE, Z out of the flange.
+CSV_FORMAT = "2"
+_FLANGE_META = ("tool_point_mm",)  # spheres_mm is in the frame the spheres define
+
+
+def _check_format(p: Path, meta: dict[str, str], columns: list[str]) -> None:
+    """Refuse a file whose flange-frame values may be in the old flange frame (X out of the flange)."""
+    fmt = meta.get("format")
+    if fmt == CSV_FORMAT:
+        return
+    if fmt is not None:
+        raise InputError(f"{p}: metadata format {fmt!r} is not supported (this version reads {CSV_FORMAT})")
+    used = [f"# {k}:" for k in _FLANGE_META if k in meta] + [f"column {c!r}" for c in ("a", "b", "c") if c in columns]
+    if used:
+        raise InputError(
+            f"{p}: {', '.join(used)} without '# format: 2': a file written before format 2 holds flange-frame "
+            "values with a KUKA robot's flange X out of the flange (KUKA's $FLANGE has Z out). Convert a KUKA "
+            "robot's file: a point (x, y, z) of tool_point_mm -> (-z, y, x), an orientation a, b, c "
+            "R -> R·Ry(+90 deg); then add the line '# format: 2' (another vendor's file only needs that line)")
+
+
 def _read_frame(path: str | Path, allowed: tuple[str, ...]) -> tuple[pd.DataFrame, dict[str, str], NDArray[np.int64], str]:
     p = Path(path)
     try:
@@ -172,6 +194,7 @@ def _read_frame(path: str | Path, allowed: tuple[str, ...]) -> tuple[pd.DataFram
             raise InputError(f"{p}: unknown column {c!r} (columns: {', '.join(allowed)})")
     if len(set(df.columns)) != len(df.columns):
         raise InputError(f"{p}: duplicate columns")
+    _check_format(p, meta, list(df.columns))
     if len(lines) != len(df):
         lines = list(range(2, len(df) + 2))
     return df, meta, np.asarray(lines, dtype=np.int64), str(p)
@@ -239,8 +262,8 @@ def measurements_frame(m: Measurements, decimals: int = 6) -> pd.DataFrame:
 
 
 def format_csv(df: pd.DataFrame, meta: dict[str, str] | None = None) -> str:
-    """CSV text with ``# key: value`` metadata lines first."""
-    head = "".join(f"# {k}: {v}\n" for k, v in (meta or {}).items())
+    """CSV text with ``# key: value`` metadata lines first, ``# format: 2`` the first of them."""
+    head = "".join(f"# {k}: {v}\n" for k, v in {"format": CSV_FORMAT, **(meta or {})}.items())
     return head + df.to_csv(index=False, lineterminator="\n")
 
 

@@ -17,15 +17,15 @@ Gaussian noise. An error spec is a preset name or a TOML file (mm and degrees)::
 
     [frame]
     robot2world = [2650, -830, -420, 155, 0.4, -0.3]   # robot base in the instrument frame, X Y Z A B C
-    tool_point_mm = [250, 60, -40]                      # true measured point, flange frame
-    tool_point_nominal_mm = [250, 60, -40]              # what the measurement file declares
+    tool_point_mm = [40, 60, 250]                       # true measured point, flange frame (Z out)
+    tool_point_nominal_mm = [40, 60, 250]               # what the measurement file declares
 
 Presets: ``"comet"`` = the seed 003 table 1 offsets (θ1 … θ6, L1, L2, L3, L5, θ6 as printed)
 plus random link errors (0.1 mm, 0.01°) on the other joint parameters; ``"none"`` = the
 nominal robot; ``"random"`` = random errors on every joint parameter (0.5 mm, 0.05°).
 
 Poses are drawn at random: the measured point uniformly in a cube (robot base frame),
-the tool axis (flange x for KUKA) within ``tilt_deg`` of straight down and turned by up to
+the tool axis (the flange's Z axis, out of the flange) within ``tilt_deg`` of straight down and turned by up to
 ``spin_deg`` about itself; the IK branch is the front, elbow-up one ('B010' or 'B110') with
 the smaller |A4|, inside the joint limits.
 """
@@ -60,7 +60,7 @@ from postproc.kinematics.frames import (
 #: Default placement of the robot base in the instrument frame (X Y Z mm, A B C deg).
 DEFAULT_ROBOT2WORLD = (2650.0, -830.0, -420.0, 155.0, 0.4, -0.3)
 #: Default measured point on the tool (flange frame, mm): off the flange axis.
-DEFAULT_TOOL_POINT = (250.0, 60.0, -40.0)
+DEFAULT_TOOL_POINT = (40.0, 60.0, 250.0)
 
 
 @dataclass
@@ -87,7 +87,7 @@ def preset(name: str, seed: int = 0) -> ErrorSpec:
     raise InputError(f"unknown error preset {name!r} (presets: comet, none, random; or a TOML file)")
 
 
-_SPEC_TOP = {"preset", "seed", "offsets", "random", "frame"}
+_SPEC_TOP = {"format", "preset", "seed", "offsets", "random", "frame"}
 _SPEC_RANDOM = {"translation_mm", "rotation_deg"}
 _SPEC_FRAME = {"robot2world", "tool_point_mm", "tool_point_nominal_mm"}
 
@@ -130,6 +130,11 @@ def parse_spec(text: str, where: str = "<spec>", seed: int | None = None) -> Err
     if "rotation_deg" in rnd:
         spec.random_rotation_deg = _num(rnd["rotation_deg"], f"{where}: random.rotation_deg")
     fr = doc.get("frame", {})
+    fmt = doc.get("format")
+    if fmt not in (None, 2) or (fmt is None and ("tool_point_mm" in fr or "tool_point_nominal_mm" in fr)):
+        raise InputError(
+            f"{where}: format = 2 is required with frame.tool_point_mm (got {fmt!r}): before format 2 the point "
+            "was in a KUKA flange frame with X out of the flange; convert (x, y, z) -> (-z, y, x) and write format = 2")
     for k in fr:
         if k not in _SPEC_FRAME:
             raise InputError(f"{where}: unknown key frame.{k} (allowed: {', '.join(sorted(_SPEC_FRAME))})")
@@ -194,7 +199,9 @@ def _orientations(rng, n: int, tilt_deg: float, spin_deg: float, flange_rot: NDA
     v = np.cross(out, down)
     sn, cs = np.linalg.norm(v), float(out @ down)
     if sn < 1e-12:
-        R0 = np.eye(3) if cs > 0 else rot_axis("x", math.pi)
+        # a half turn about y: the flange orientation these seeded draws had before the flange frame
+        # became KUKA's own (Z out), so that a seed gives the same physical poses as then
+        R0 = np.eye(3) if cs > 0 else rot_axis("y", math.pi)
     else:
         R0 = rotmat((v / sn * math.atan2(sn, cs))[None])[0]
     spin = np.deg2rad(rng.uniform(-spin_deg, spin_deg, n))
@@ -313,7 +320,7 @@ def errormap_joints(robot: Robot, points: ArrayLike, abc_deg: ArrayLike, tool2fl
 
 
 def simulate_errormap(robot: Robot, spec: ErrorSpec, *, grid: int = 5, cube: tuple[ArrayLike, float] | None = None,
-                      abc_deg: ArrayLike = (0.0, 90.0, 0.0), tool2flange: ArrayLike | None = None,
+                      abc_deg: ArrayLike = (180.0, 0.0, 180.0), tool2flange: ArrayLike | None = None,
                       noise_mm: float = 0.0, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64], GeometricModel]:
     """Error-map samples of the robot of ``spec``: commanded TCP points on a grid (robot base) and
     attained − commanded (mm), the robot measured in its own base frame (registration exact).

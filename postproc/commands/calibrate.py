@@ -22,7 +22,7 @@ from postproc.kinematics import load_robot
 # equal to the library's (tests/calibration/test_cli.py checks):
 RANK_TOL = 1e-6
 MAX_ANGLE_DEG = 10.0
-DEFAULT_TOOL_POINT = (250.0, 60.0, -40.0)
+DEFAULT_TOOL_POINT = (40.0, 60.0, 250.0)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -69,8 +69,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--noise-deg", type=float, default=0.0, help="orientation noise per axis, deg")
     s.add_argument("--kind", default="poses", choices=("poses", "errormap"), help="pose measurements or an error map")
     s.add_argument("--grid", type=int, default=5, help="error map: points per axis (default 5)")
-    s.add_argument("--abc", nargs=3, type=float, default=(0.0, 90.0, 0.0), metavar=("A", "B", "C"),
-                   help="error map: tool orientation, KUKA deg (default 0 90 0: tool down)")
+    s.add_argument("--abc", nargs=3, type=float, default=(180.0, 0.0, 180.0), metavar=("A", "B", "C"),
+                   help="error map: tool orientation, KUKA deg (default 180 0 180: the flange axis pointing down)")
     s.add_argument("--truth", metavar="JSON", help="also write the simulated robot's parameters")
     s.add_argument("-o", "--output", required=True)
     s.set_defaults(func=run_simulate)

@@ -22,23 +22,28 @@ from numpy.typing import NDArray
 
 BIT2_RULES = ("A5<0", "A5>0", "A5<=0")
 
+#: Joint values within this of 0 (rad; 1e-9 rad is 2e-7 mm at 200 mm) count as 0 for S and T:
+#: floating-point noise of an exact 0 (an IK at A4 = 0) must not set a sign bit.
+SIGN_EPS_RAD = 1e-9
+
 
 def turn_bits(q: NDArray[np.float64], axis_numbers: tuple[int, ...]) -> NDArray[np.int64]:
-    """T ``(...)`` from joints ``q`` ``(..., n)``: bit ``axis_numbers[j] − 1`` set when q[j] < 0. NaN gives 0."""
+    """T ``(...)`` from joints ``q`` ``(..., n)``: bit ``axis_numbers[j] − 1`` set when q[j] < 0
+    (below −:data:`SIGN_EPS_RAD`). NaN gives 0."""
     T = np.zeros(q.shape[:-1], dtype=np.int64)
     for j, a in enumerate(axis_numbers):
-        T |= (q[..., j] < 0).astype(np.int64) << (a - 1)
+        T |= (q[..., j] < -SIGN_EPS_RAD).astype(np.int64) << (a - 1)
     return T
 
 
 def bit2(q5: NDArray[np.float64], rule: str) -> NDArray[np.int64]:
     """Status bit 2 (value 4) from A5 (rad) under ``rule`` (one of :data:`BIT2_RULES`)."""
     if rule == "A5<0":
-        m = q5 < 0
+        m = q5 < -SIGN_EPS_RAD
     elif rule == "A5>0":
-        m = q5 > 0
+        m = q5 > SIGN_EPS_RAD
     elif rule == "A5<=0":
-        m = q5 <= 0
+        m = q5 <= SIGN_EPS_RAD
     else:
         raise ValueError(f"unknown status bit-2 rule {rule!r}; use one of {BIT2_RULES}")
     return m.astype(np.int64) << 2
@@ -72,7 +77,8 @@ def apply_turn(
     out = np.full(np.shape(q), np.nan)
     for j, a in enumerate(axis_numbers):
         want_neg = ((T >> (a - 1)) & 1).astype(bool)[..., None]
-        ok = np.where(want_neg, alt[..., j, :] < 0, alt[..., j, :] >= 0)
+        # within SIGN_EPS_RAD of 0 an axis meets either bit (turn_bits counts it as 0)
+        ok = np.where(want_neg, alt[..., j, :] < SIGN_EPS_RAD, alt[..., j, :] >= -SIGN_EPS_RAD)
         cand = np.where(ok, alt[..., j, :], np.nan)
         # prefer the value nearest the principal one (middle column), then lower
         order = (1, 0, 2)

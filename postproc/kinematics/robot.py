@@ -114,7 +114,8 @@ class Robot:
     def fk(self, q: ArrayLike) -> NDArray[np.float64]:
         """Flange poses ``flange2base`` (N, 4, 4), mm, for joints (N, n) rad; (n,) gives (4, 4).
 
-        KUKA robots: the flange X axis points out of the flange and A, B, C = 0, 0, 0 at home.
+        The flange frame is the controller's: KUKA $FLANGE and ABB tool0 have Z out of the flange
+        (a 6-axis KUKA arm at home shows A, B, C = 0, 90, 0; docs/conventions.md).
         """
         arr, single = self._q(q)
         T = opw.fk(self.opw, arr) if self.opw is not None else palletizer.fk(self.pallet, arr)
@@ -417,13 +418,26 @@ def _clean_rot(R: NDArray[np.float64]) -> NDArray[np.float64]:
     return R
 
 
+#: Robot file format. 2: the flange frame is the controller's (KUKA $FLANGE with Z out of the flange).
+ROBOT_FORMAT = 2
+FORMAT_1_CONVERSION = (
+    "format 1 is no longer read: it put a KUKA robot's flange frame X out of the flange, and KUKA's "
+    "$FLANGE has Z out of the flange. To convert a KUKA arm's file: opw.flange_abc_deg [0, -90, 0] -> "
+    "[0, 0, 0], chain.flange abc_deg [0, 0, 0] -> [0, 90, 0] (a palletizer's: the old rotation times "
+    "Ry(+90 deg)), a flange-frame frame T of [collision] -> Ry(-90 deg)·T (a point (x, y, z) -> (-z, y, x)); "
+    "then write format = 2. Another vendor's file only needs format = 2 (docs/robots.md)"
+)
+
+
 def _read(path: Path) -> Robot:
     rd = _Reader(path)
     doc = load_toml(path, RobotFileError)
     rd.keys(doc, _TOP, "")
-    fmt = rd.num(doc, "format", "", 1)
-    if fmt != 1:
-        raise rd.fail("format", f"unsupported format {fmt:g} (this version reads 1)")
+    fmt = rd.num(doc, "format", "")
+    if fmt == 1:
+        raise rd.fail("format", FORMAT_1_CONVERSION)
+    if fmt != ROBOT_FORMAT:
+        raise rd.fail("format", f"unsupported format {fmt:g} (this version reads {ROBOT_FORMAT})")
     rid = rd.text(doc, "id", "")
     if rid != path.stem:
         raise rd.fail("id", f"{rid!r} must equal the file name {path.stem!r}")

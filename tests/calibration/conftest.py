@@ -15,7 +15,7 @@ from postproc.kinematics.frames import transform
 ROBOT = "kuka_kr125_2"
 #: 1 m cube in front of the KR 125/2 (robot base, mm) and the measured point on the tool (off the flange axis).
 CUBE = (np.array([1500.0, 0.0, 1000.0]), 1000.0)
-TOOL_POINT = np.array([250.0, 60.0, -40.0])
+TOOL_POINT = np.array([40.0, 60.0, 250.0])  # flange frame, Z out of the flange
 NOISE_MM = 0.02
 
 

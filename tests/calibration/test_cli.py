@@ -36,7 +36,7 @@ def test_calibrate_errormap_and_polynomial(tmp_path, capsys):
     assert main(["calibrate", str(SAMPLES / "kr125_errormap.csv"), "--robot", R, "--model", "errormap",
                  "--method", "cubic", "--status", "2", "-o", str(tmp_path / "map.toml")]) == 0
     em = load_calibration(tmp_path / "map.toml", R).errormap
-    assert em.method == "cubic" and em.status == 2 and np.allclose(em.abc_deg, [0, 90, 0])
+    assert em.method == "cubic" and em.status == 2 and np.allclose(em.abc_deg, [180, 0, 180])
     assert main(["calibrate", str(SAMPLES / "kr125_poses_100mm.csv"), "--robot", R, "--model", "polynomial",
                  "--validate", str(SAMPLES / "kr125_poses_100mm.csv"), "-o", str(tmp_path / "poly.toml"),
                  "--report", str(tmp_path / "poly.json")]) == 0
@@ -57,7 +57,7 @@ def test_simulate_and_plan_commands(tmp_path, capsys):
                  "--candidates", "200", "--wait-input", "3", "-o", str(src)]) == 0
     prog = parse_file(src)
     assert len(prog.motions.line) == 8
-    assert (tmp_path / "poses.csv").read_text().count("\n") == 8 + 3  # two metadata lines, header, rows
+    assert (tmp_path / "poses.csv").read_text().count("\n") == 8 + 4  # three metadata lines (format, robot, tool point), header, rows
     assert "O1" in capsys.readouterr().out
 
 

@@ -19,7 +19,7 @@ from postproc.kinematics.frames import (
 
 from .conftest import CUBE, tool_transform
 
-DOWN = (0.0, 90.0, 0.0)  # KUKA A, B, C: flange x (the tool axis) pointing down
+DOWN = (180.0, 0.0, 180.0)  # KUKA A, B, C: flange Z (the tool axis) pointing down
 
 
 def _calibration(comet) -> Calibration:
@@ -196,7 +196,7 @@ def test_large_corrections_converge_in_two_steps():
 
     robot = load_robot("kuka_kr210_2")
     cal = load_calibration(Path(__file__).resolve().parents[2] / "samples" / "calibration" / "kr210_2_geometric.toml", robot)
-    tool = transform(rotation_from_abc(np.deg2rad([0.0, -90.0, 0.0])), [300.0, 0.0, 0.0])
+    tool = transform(rotation_from_abc(np.deg2rad([0.0, -90.0, 0.0])), [0.0, 0.0, 300.0])  # the punch as KUKA teaches it
     q0 = sim.sample_joints(robot, 1000, cube=CUBE, tool2flange=tool, seed=3)
     F = robot.fk(q0)
     fc = chain_for(cal.geometric.model, cal.geometric.values, tool)

@@ -16,7 +16,7 @@ from postproc.kinematics.frames import rotation_from_abc, transform
 from .conftest import tool_transform
 
 MAP_CUBE = (np.array([1500.0, 0.0, 1000.0]), 500.0)
-DOWN = (0.0, 90.0, 0.0)
+DOWN = (180.0, 0.0, 180.0)  # KUKA A, B, C: flange Z pointing down
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_orientation_and_configuration_of_the_map(kr125, grid_case):
     em = fit_errormap(pts, err, DOWN, status=2)
     cal = Calibration(kr125.id, "errormap", np.eye(4), errormap=em)
     p = np.array([[1500.0, 0.0, 1000.0]])
-    abc = [(0.0, 90.0, 0.0), (0.0, 82.0, 0.0), (0.0, 75.0, 0.0)]  # 0°, 8° and 15° from the map's
+    abc = [(180.0, 0.0, 180.0), (180.0, 8.0, 180.0), (180.0, 15.0, 180.0)]  # 0°, 8° and 15° from the map's
     F = np.concatenate([_targets(kr125, tool, p, a)[0] for a in abc])
     q = np.concatenate([_targets(kr125, tool, p, a)[1] for a in abc])
     c = compensate(cal, kr125, F, q, tool2flange=tool)

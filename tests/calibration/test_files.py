@@ -22,7 +22,7 @@ from postproc.kinematics import load_robot
 
 from .conftest import CUBE, tool_transform
 
-DOWN = (0.0, 90.0, 0.0)
+DOWN = (180.0, 0.0, 180.0)  # KUKA A, B, C: flange Z pointing down
 
 
 def _geometric(comet) -> Calibration:
@@ -135,8 +135,12 @@ def test_schema_validation(tmp_path, doc, comet):
     with pytest.raises(InputError, match="merged parameter stays at nominal"):
         load_calibration(_write(tmp_path, d), robot)
     d = tomllib.loads(dumps_toml(doc))
-    d["format"] = 2
+    d["format"] = 3
     with pytest.raises(InputError, match="unsupported format"):
+        load_calibration(_write(tmp_path, d), robot)
+    # format 1 held flange-frame values with the KUKA flange X out: refused with the conversion
+    d["format"] = 1
+    with pytest.raises(InputError, match=r"format 1 is no longer read.*\(x, y, z\) -> \(-z, y, x\)"):
         load_calibration(_write(tmp_path, d), robot)
     (tmp_path / "broken.toml").write_text("robot = [")
     with pytest.raises(InputError, match="not valid TOML"):

@@ -128,7 +128,7 @@ def test_comet_parameters_recovered_within_three_standard_errors(comet):
     assert {COMET_NAMES[k] for k in ("theta1", "L1", "theta6")} == set(merged)
     assert merged["A1.theta"] == ["base.rz"]
     assert merged["A2.tz"] == ["base.tz"]
-    assert set(merged["A6.theta"]) == {"tool.y", "tool.z"}
+    assert set(merged["A6.theta"]) == {"tool.x", "tool.y"}  # the offsets across the flange axis (Z)
     for k in merged:
         assert g.status[g.model.index(k)] == "merged" and g.values[g.model.index(k)] == 0.0
 

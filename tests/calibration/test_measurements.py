@@ -24,13 +24,13 @@ SAMPLES = Path(__file__).resolve().parents[2] / "samples" / "calibration"
 def test_sample_files_read(kr125):
     m = read_measurements(SAMPLES / "kr125_meas.csv")
     assert len(m) == 50 and m.meta["robot"] == "kuka_kr125_2" and m.abc_deg is None
-    assert np.allclose(m.meta_vector("tool_point_mm", 3), [250, 60, -40])
-    assert m.lines[0] == 6  # four metadata lines and the header come first
+    assert np.allclose(m.meta_vector("tool_point_mm", 3), [40, 60, 250])
+    assert m.lines[0] == 7  # five metadata lines and the header come first
     assert np.allclose(m.joints, np.deg2rad(m.joints_deg))
     p = read_measurements(SAMPLES / "kr125_poses_100mm.csv")
     assert p.abc_deg is not None and p.poses.shape == (200, 4, 4)
     e = read_errormap_csv(SAMPLES / "kr125_errormap.csv")
-    assert e.commanded.shape == (125, 3) and np.allclose(e.abc_deg, [0, 90, 0])
+    assert e.commanded.shape == (125, 3) and np.allclose(e.abc_deg, [180, 0, 180])
     s = read_measurements(SAMPLES / "kr125_spheres.csv")
     assert s.abc_deg is not None and len(s) == 12
 
@@ -79,7 +79,7 @@ def test_bad_measurement_files(tmp_path):
     with pytest.raises(InputError, match="missing columns a6"):
         read_measurements(_csv(tmp_path, "a1,a2,a3,a4,a5,x,y,z\n0,0,0,0,0,1,2,3\n"))
     with pytest.raises(InputError, match="all of a, b, c"):
-        read_measurements(_csv(tmp_path, "a1,a2,a3,a4,a5,a6,x,y,z,a,b\n0,0,0,0,0,0,1,2,3,4,5\n"))
+        read_measurements(_csv(tmp_path, "# format: 2\na1,a2,a3,a4,a5,a6,x,y,z,a,b\n0,0,0,0,0,0,1,2,3,4,5\n"))
     with pytest.raises(InputError, match="no measurements"):
         read_measurements(_csv(tmp_path, "a1,a2,a3,a4,a5,a6,x,y,z\n"))
     with pytest.raises(InputError, match="cannot read"):
@@ -87,7 +87,26 @@ def test_bad_measurement_files(tmp_path):
     m = read_measurements(_csv(tmp_path, "A1,A2,A3,A4,A5,A6,X,Y,Z,temperature\n1,2,3,4,5,6,7,8,9,21.5\n"))
     assert m.temperature.tolist() == [21.5] and m.ids.tolist() == ["1"]
     with pytest.raises(InputError, match="one tool orientation"):
-        read_errormap_csv(_csv(tmp_path, "x,y,z,dx,dy,dz,a,b,c\n0,0,0,0,0,0,0,90,0\n1,0,0,0,0,0,0,80,0\n", "e.csv"))
+        read_errormap_csv(_csv(tmp_path, "# format: 2\nx,y,z,dx,dy,dz,a,b,c\n0,0,0,0,0,0,0,90,0\n1,0,0,0,0,0,0,80,0\n", "e.csv"))
+
+
+def test_files_before_format_2_are_refused_with_the_conversion(tmp_path):
+    """A tool point or orientation written in the old KUKA flange frame (X out) is never read silently."""
+    rows = "id,a1,a2,a3,a4,a5,a6,x,y,z\n1,0,-90,90,0,10,0,1,2,3\n"
+    with pytest.raises(InputError, match=r"# tool_point_mm: without '# format: 2'.*\(x, y, z\) of tool_point_mm -> \(-z, y, x\)"):
+        read_measurements(_csv(tmp_path, "# tool_point_mm: 250, 60, -40\n" + rows))
+    with pytest.raises(InputError, match=r"column 'a', column 'b', column 'c' without '# format: 2'"):
+        read_errormap_csv(_csv(tmp_path, "x,y,z,dx,dy,dz,a,b,c\n0,0,0,0,0,0,0,90,0\n", "e.csv"))
+    with pytest.raises(InputError, match="metadata format '1' is not supported"):
+        read_measurements(_csv(tmp_path, "# format: 1\n" + rows))
+    m = read_measurements(_csv(tmp_path, "# format: 2\n# tool_point_mm: 40, 60, 250\n" + rows))
+    assert np.allclose(m.meta_vector("tool_point_mm", 3), [40, 60, 250])
+    # joints and positions alone hold nothing in the flange frame: read without a format line
+    assert len(read_measurements(_csv(tmp_path, rows))) == 1
+    spec = "preset = \"comet\"\n[frame]\ntool_point_mm = [250, 60, -40]\n"
+    with pytest.raises(InputError, match="format = 2 is required with frame.tool_point_mm"):
+        sim.parse_spec(spec)
+    assert sim.parse_spec("format = 2\n" + spec).tool_point_mm == (250.0, 60.0, -40.0)
 
 
 def test_iso9283_cube_points_and_accuracy():

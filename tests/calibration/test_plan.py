@@ -60,4 +60,4 @@ def test_krl_program_and_joints_table(kr125):
     with pytest.raises(InputError, match="KRL program name"):
         krl_program(plan, "9 bad")
     with pytest.raises(InputError, match="off the flange axis"):
-        plan_poses(kr125, 5, cube=CUBE, candidates=100, tool_point=(200.0, 0.0, 0.0))
+        plan_poses(kr125, 5, cube=CUBE, candidates=100, tool_point=(0.0, 0.0, 200.0))

@@ -17,7 +17,7 @@ from postproc.kinematics import load_robot, pose_from_xyzabc
 from postproc.pipeline import prepare
 
 ROOT = Path(__file__).resolve().parents[2]
-TOOL = pose_from_xyzabc([300, 0, 0, 0, 0, 0])
+TOOL = pose_from_xyzabc([0, 0, 300, 0, -90, 0])
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +173,7 @@ def test_tool_per_motion(kr210, tmp_path):
     """The default tool follows tool2flange of each motion: only the long tool reaches the box."""
     geo = _cell(tmp_path, '[[body]]\nname = "box"\nshape = "box"\nsize_mm = [200, 200, 200]\nframe = [2300, 0, 1945, 0, 0, 0]\n')
     q = np.deg2rad([[0, -90, 90, 0, 0, 0]] * 4)
-    short, long_ = pose_from_xyzabc([300, 0, 0, 0, 0, 0]), pose_from_xyzabc([700, 0, 0, 0, 0, 0])
+    short, long_ = pose_from_xyzabc([0, 0, 300, 0, -90, 0]), pose_from_xyzabc([0, 0, 700, 0, -90, 0])
     tools = np.stack([short, long_, short, long_])
     r = check_collisions(kr210, q, [1, 2, 3, 4], [False] * 4, tool2flange=tools, geometry=geo)
     assert [(h.line, h.bodies) for h in r.collisions] == [(2, ("tool", "box")), (4, ("tool", "box"))]
@@ -239,7 +239,7 @@ def test_tool_as_mesh_bodies_and_at_the_tcp(kr210, tmp_path):
     from postproc.collision.links import segment_pose
 
     m = trimesh.creation.cylinder(radius=20, height=300, sections=128)
-    m.apply_transform(segment_pose([0, 0, 0], [300, 0, 0]))
+    m.apply_transform(segment_pose([0, 0, 0], [0, 0, 300]))  # along the flange axis
     m.export(tmp_path / "punch.stl")
     # at home the flange is at X 1680, the TCP at X 1980 (Z 1945); the box face at X 1950
     box = '[[body]]\nname = "box"\nshape = "box"\nsize_mm = [200, 200, 200]\nframe = [2050, 0, 1945, 0, 0, 0]\n'

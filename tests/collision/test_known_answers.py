@@ -64,7 +64,7 @@ def test_forearm_contact_begins_at_the_computed_angle(kr210, tmp_path):
     a1 = -(45.0 - math.degrees(d))
     geo = load_cell_geometry(SAMPLES / "forearm_box.toml")
     q = _deg([[a1 + 0.05, -90, 90, 0, 0, 0], [a1 - 0.05, -90, 90, 0, 0, 0]])
-    tool = pose_from_xyzabc([300, 0, 0, 0, 0, 0])
+    tool = pose_from_xyzabc([0, 0, 300, 0, -90, 0])
     for row, inside in ((0, False), (1, True)):
         r = check_collisions(kr210, q[row : row + 1], [1], [False], tool2flange=tool, geometry=geo, margin_mm=0.0)
         assert bool(r.collisions) is inside
@@ -145,7 +145,7 @@ def test_allowed_pair_is_skipped(tmp_path):
     text = (SAMPLES / "forearm_box.toml").read_text()
     cell = _cell(tmp_path, 'allow = [["A*", "box"]]\n' + text)
     robot, tp, cfg = prepare(SAMPLES / "forearm_box.src", "kuka_kr210_2")
-    res = check_collisions(robot, cfg.joints, tp.line, tp.continuous, tool2flange=pose_from_xyzabc([300, 0, 0, 0, 0, 0]),
+    res = check_collisions(robot, cfg.joints, tp.line, tp.continuous, tool2flange=pose_from_xyzabc([0, 0, 300, 0, -90, 0]),
                            geometry=load_cell_geometry(cell))
     assert res.hits == ()
     assert not any(a.startswith("A") and b == "box" for a, b in res.pairs)

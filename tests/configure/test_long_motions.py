@@ -20,7 +20,7 @@ from postproc.toolpath import FLAG_FLIP
 
 TURN = """DEF turn( )
 $BASE = {X 2000, Y 0, Z 1200, A 0, B 0, C 0}
-$TOOL = {X 250, Y 0, Z 0, A 0, B 0, C 0}
+$TOOL = {X 0, Y 0, Z 250, A 0, B -90, C 0}
 $VEL.CP = 0.05
 PTP {X 0, Y 0, Z 0, A 0, B 0, C 0}
 LIN {X 0, Y 10, Z 0, A 0, B 0, C 0}

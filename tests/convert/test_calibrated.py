@@ -76,7 +76,7 @@ def _track_program(path: Path, base_x: float, with_e: bool) -> None:
         rows.append(f"LIN {{X {x:.3f}, Y {y:.3f}, Z 0, A 90, B -89.644, C 90{e}}} C_DIS")
     e = ", E1 1000" if with_e else ""
     path.write_text(
-        f"DEF {path.stem}( )\n$BASE = {{X {base_x}, Y 0, Z 300, A 0, B 0, C 180}}\n$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}\n"
+        f"DEF {path.stem}( )\n$BASE = {{X {base_x}, Y 0, Z 300, A 0, B 0, C 180}}\n$TOOL = {{X 0, Y 0, Z 300, A 0, B -90, C 0}}\n"
         "$VEL.CP = 0.1\n" f"PTP {{A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0{e}}}\n"
         f"PTP {{X -45, Y -40, Z -50, A 90, B -89.644, C 90{e}}}\n" + "\n".join(rows) + "\nEND\n"
     )

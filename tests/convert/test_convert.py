@@ -196,10 +196,10 @@ def test_outputs_never_overwrite(tmp_path: Path, capsys) -> None:
 def test_config_dat_frames(tmp_path: Path, capsys) -> None:
     (tmp_path / "config.dat").write_text(
         "DEFDAT $CONFIG\nDECL FRAME TOOL_DATA[16]\nDECL FRAME BASE_DATA[32]\n"
-        "TOOL_DATA[1]={X 300.0,Y 0.0,Z 0.0,A 0.0,B 0.0,C 0.0}\nBASE_DATA[2]={X 0.0,Y 0.0,Z 0.0,A 0.0,B 0.0,C 0.0}\nENDDAT\n"
+        "TOOL_DATA[1]={X 0.0,Y 0.0,Z 300.0,A 0.0,B -90.0,C 0.0}\nBASE_DATA[2]={X 0.0,Y 0.0,Z 0.0,A 0.0,B 0.0,C 0.0}\nENDDAT\n"
     )
     body = (SAMPLES / "wrist_pass.src").read_text()
-    body = body.replace("$BASE = $NULLFRAME", "BAS (#BASE, 2)").replace("$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}", "$TOOL = TOOL_DATA[1]")
+    body = body.replace("$BASE = $NULLFRAME", "BAS (#BASE, 2)").replace("$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}", "$TOOL = TOOL_DATA[1]")
     (tmp_path / "wrist_pass.src").write_text(body)
     with_config = postproc.convert(tmp_path / "wrist_pass.src", ROBOT, config=tmp_path / "config.dat", write=False)
     plain = postproc.convert(SAMPLES / "wrist_pass.src", ROBOT, write=False)
@@ -225,7 +225,7 @@ def test_split_into_parts(tmp_path: Path) -> None:
     # every motion is in exactly one part, in order; the parts' points resolve from their own .dat
     assert motions + main_prog.motion_count() == len(result.toolpath)
     # a part's declared points resolve from its own .dat (frames come from the main program)
-    part1 = prepare(tmp_path / "out" / "cone_spiral_1.src", ROBOT, tool="300,0,0,0,0,0", base="2432.5,0,300,0,0,180")
+    part1 = prepare(tmp_path / "out" / "cone_spiral_1.src", ROBOT, tool="0,0,300,0,-90,0", base="2432.5,0,300,0,0,180")
     assert len(part1[1]) > 900
 
 
@@ -303,7 +303,7 @@ def test_collisions_refuse_unless_allowed(tmp_path: Path, capsys) -> None:
 
 CIRC_PROGRAM = """DEF circ( )
 $BASE = {{X 1800, Y 0, Z 800, A 0, B 0, C 180}}
-$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}
+$TOOL = {{X 0, Y 0, Z 300, A 0, B -90, C 0}}
 $VEL.CP = 0.1
 PTP {{X 100, Y 0, Z 0, A 0, B -90, C 0}}
 CIRC {{X 0, Y 100, Z 0}}, {{X -100, Y 0, Z 0}}, CA {ca}

@@ -20,7 +20,7 @@ TABLE = [{"kind": "turntable", "e": 2, "point": [2300, 0, 0], "axis": [0, 0, 1],
 
 PROGRAM = """DEF {name}( )
 $BASE = $NULLFRAME
-$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}
+$TOOL = {{X 0, Y 0, Z 300, A 0, B -90, C 0}}
 PTP {{A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0, E1 {e1}, E2 0}}
 PTP {{X {x}, Y 0, Z 900, A 0, B 90, C 0, E1 {e1}, E2 {e2}}}
 LIN {{X {x}, Y 100, Z 900, A 0, B 90, C 0, E1 {e1}, E2 {e2}}}
@@ -41,7 +41,7 @@ def test_target_reachable_only_with_the_right_track_position(tmp_path: Path) -> 
     assert not result.errors, result.problems
     # 4000 mm in WORLD is 2000 mm in front of the robot on its carriage
     robot, tp, cfg = prepare(far, ROBOT, external_axes=axes)
-    tcp = robot.fk(cfg.joints[1]) @ np.array([300.0, 0, 0, 1])
+    tcp = robot.fk(cfg.joints[1]) @ np.array([0, 0, 300.0, 1])
     assert tcp[:3] == pytest.approx([2000.0, 0.0, 900.0], abs=1e-6)
     near = write(tmp_path, "near", x=4000, e1=0, e2=0)
     result = postproc.convert(near, ROBOT, write=False, external_axes=axes)
@@ -55,8 +55,8 @@ def test_turntable_moves_the_targets(tmp_path: Path) -> None:
     _, tpa, _ = prepare(a, ROBOT, external_axes=axes)
     _, tpb, _ = prepare(b, ROBOT, external_axes=axes)
     # the target point (300 mm before the axis at x = 2300) turned by 30° about the table's z axis
-    pa = (tpa.flange2robot[1] @ np.array([300.0, 0, 0, 1]))[:3]
-    pb = (tpb.flange2robot[1] @ np.array([300.0, 0, 0, 1]))[:3]
+    pa = (tpa.flange2robot[1] @ np.array([0, 0, 300.0, 1]))[:3]
+    pb = (tpb.flange2robot[1] @ np.array([0, 0, 300.0, 1]))[:3]
     c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
     rel = pa - [2300, 0, 0]
     assert pb == pytest.approx([2300 + c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], rel[2]], abs=1e-6)
@@ -65,7 +65,7 @@ def test_turntable_moves_the_targets(tmp_path: Path) -> None:
 def test_targets_without_e_values_are_an_error(tmp_path: Path) -> None:
     axes = parse_external_axes(TRACK, "cell")
     path = tmp_path / "noe.src"
-    path.write_text("DEF noe( )\n$BASE = $NULLFRAME\n$TOOL = {X 300}\nPTP {X 2000, Y 0, Z 900, A 0, B 90, C 0}\nEND\n")
+    path.write_text("DEF noe( )\n$BASE = $NULLFRAME\n$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}\nPTP {X 2000, Y 0, Z 900, A 0, B 90, C 0}\nEND\n")
     with pytest.raises(InputError) as exc:
         postproc.convert(path, ROBOT, write=False, external_axes=axes)
     assert exc.value.span.line == 4 and "gives no E1" in exc.value.message
@@ -110,7 +110,7 @@ def test_timed_path_respects_the_external_axis_speed(tmp_path: Path) -> None:
     axes = parse_external_axes(slow_track, "cell")
     path = tmp_path / "run.src"
     path.write_text(
-        "DEF run( )\n$BASE = $NULLFRAME\n$TOOL = {X 300}\n$VEL.CP = 0.2\n"
+        "DEF run( )\n$BASE = $NULLFRAME\n$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}\n$VEL.CP = 0.2\n"
         "PTP {X 3500, Y 0, Z 900, A 0, B 90, C 0, E1 1500, E2 0}\n"
         "LIN {X 3700, Y 0, Z 900, A 0, B 90, C 0, E1 1700, E2 0}\nEND\n"
     )
@@ -124,7 +124,7 @@ def test_timed_path_respects_the_external_axis_speed(tmp_path: Path) -> None:
 
 EK_PROGRAM = """DEF {name}( )
 $BASE = EK(MACHINE_DEF[2].ROOT, MACHINE_DEF[2].MECH_TYPE, {frame})
-$TOOL = {{X 300, Y 0, Z 0, A 0, B 0, C 0}}
+$TOOL = {{X 0, Y 0, Z 300, A 0, B -90, C 0}}
 PTP {{A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0, E2 0}}
 PTP {{X 100, Y 0, Z 300, A 0, B 90, C 0, E2 {e2}}}
 LIN {{X 100, Y 50, Z 300, A 0, B 90, C 0, E2 {e2}}}
@@ -189,7 +189,7 @@ def test_vel_extax_slows_the_track(tmp_path: Path) -> None:
 
 def test_vel_extax_must_be_a_percentage(tmp_path: Path) -> None:
     path = tmp_path / "bad.src"
-    path.write_text("DEF bad( )\n$BASE = $NULLFRAME\n$TOOL = {X 300}\n$VEL_EXTAX[1] = 150\n"
+    path.write_text("DEF bad( )\n$BASE = $NULLFRAME\n$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}\n$VEL_EXTAX[1] = 150\n"
                     "PTP {X 3500, Y 0, Z 900, A 0, B 90, C 0, E1 1500, E2 0}\nEND\n")
     with pytest.raises(InputError, match="percentage"):
         prepare(path, ROBOT, external_axes=parse_external_axes(TRACK, "cell"))

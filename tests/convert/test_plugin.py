@@ -49,10 +49,10 @@ def test_json_result(tmp_path: Path, capsys) -> None:
 
 def test_cell_file(tmp_path: Path, capsys) -> None:
     text = (SAMPLES / "wrist_pass.src").read_text()
-    text = text.replace("$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}\n", "").replace("$BASE = $NULLFRAME\n", "")
+    text = text.replace("$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}\n", "").replace("$BASE = $NULLFRAME\n", "")
     (tmp_path / "wrist_pass.src").write_text(text)
     (tmp_path / "postproc.toml").write_text(
-        'robot = "kuka_kr210_2"\ntool = [300, 0, 0, 0, 0, 0]\nbase = "0,0,0,0,0,0"\n[output]\ndir = "robot_out"\nreport = "r.json"\n[checks]\nwrist_deg = 0.5\n'
+        'robot = "kuka_kr210_2"\ntool = [0, 0, 300, 0, -90, 0]\nbase = "0,0,0,0,0,0"\n[output]\ndir = "robot_out"\nreport = "r.json"\n[checks]\nwrist_deg = 0.5\n'
     )
     cwd = os.getcwd()
     os.chdir(tmp_path)

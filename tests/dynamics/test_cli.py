@@ -117,7 +117,7 @@ def test_a_program_that_cannot_be_configured_is_exit_1(tmp_path, capsys):
     src = ROOT / "samples" / "unreachable.src"
     shutil.copy(src, tmp_path / src.name)
     code = main(["torques", str(tmp_path / src.name), "--robot", "kuka_kr210_2", "--forces", str(FORCES),
-                 "--tool", "300,0,0,0,0,0", "-o", str(tmp_path / "t.csv")])
+                 "--tool", "0,0,300,0,-90,0", "-o", str(tmp_path / "t.csv")])
     err = capsys.readouterr().err
     assert code == 1 and "no torques" in err
     assert _files(tmp_path) == [src.name]

@@ -27,7 +27,7 @@ TARGETS = [(700, 1900, 900), (700, 2000, 900), (800, 2000, 850), (800, 1900, 900
 
 
 def program(base: str, e: str) -> str:
-    lines = ["DEF run( )", f"$BASE = {base}", "$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}", "$VEL.CP = 0.2"]
+    lines = ["DEF run( )", f"$BASE = {base}", "$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}", "$VEL.CP = 0.2"]
     for k, (x, y, z) in enumerate(TARGETS):
         lines.append(f"{'PTP' if k == 0 else 'LIN'} {{X {x}, Y {y}, Z {z}, A 0, B 90, C 0{e}}}")
     return "\n".join(lines + ["END", ""])

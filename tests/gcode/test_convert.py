@@ -15,7 +15,7 @@ from tests.conftest import CORPUS, ROOT
 
 SAMPLE = ROOT / "samples" / "gcode" / "demo_part.ngc"
 ROBOT = "kuka_kr210_2"
-TOOL = "300,0,0,0,0,0"
+TOOL = "0,0,300,0,-90,0"
 BASE = "1800,0,700,0,0,0"
 
 

@@ -26,7 +26,7 @@ SEAM = SAMPLES / "track_seam.ngc"
 TRACK_MACHINE = SAMPLES / "track_u.toml"
 CELL = SAMPLES / "track_cell.toml"
 ROBOT = "kuka_kr210_2"
-TOOL = "300,0,0,0,0,0"
+TOOL = "0,0,300,0,-90,0"
 BASE = "1800,0,600,0,0,0"
 TRACK = [{"kind": "track", "e": 1, "direction": [1, 0, 0], "limits": [0, 4000], "speed": 1500, "accel": 2000}]
 # a turntable turning about WORLD X through the program's zero (TABLE_BASE): the A axis of a 4-axis machine

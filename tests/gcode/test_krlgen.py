@@ -19,7 +19,7 @@ from postproc.krl import parse_text as parse_krl
 from tests.conftest import ROOT
 
 SAMPLES = ROOT / "samples" / "gcode"
-TOOL = np.array([300.0, 0, 0, 0, 0, 0])
+TOOL = np.array([0, 0, 300.0, 0, -90, 0])
 BASE = np.array([1800.0, 0, 700, 0, 0, 0])
 HOME = np.array([0.0, -90, 90, 0, 0, 0])
 FRAME = re.compile(r"\{X ([-\d.]+), Y ([-\d.]+), Z ([-\d.]+), A ([-\d.]+), B ([-\d.]+), C ([-\d.]+)\}")
@@ -46,7 +46,7 @@ def test_template_and_speeds() -> None:
     assert lines[:3] == ["&ACCESS RVP", "&REL 1", "DEF T( )"]
     assert "  BAS (#INITMOV,0 )" in lines and lines[-1] == "END"
     assert "$BASE = {X 1800, Y 0, Z 700, A 0, B 0, C 0}" in lines
-    assert "$TOOL = {X 300, Y 0, Z 0, A 0, B 0, C 0}" in lines
+    assert "$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}" in lines
     assert lines.count("PTP {A1 0, A2 -90, A3 90, A4 0, A5 0, A6 0}") == 2  # home at both ends
     body = [ln for ln in lines if ln.startswith(("PTP {X", "LIN", "$VEL.CP"))]
     assert body == [
@@ -174,7 +174,7 @@ def test_path_control_and_tool_lengths() -> None:
     lin = [ln for ln in lines if ln.startswith("LIN")]
     assert not lin[0].endswith("C_DIS") and lin[1].endswith("C_DIS")
     assert "$APO.CDIS = 0.05" in lines
-    assert "$TOOL = {X 350, Y 0, Z 0, A 0, B 0, C 0}" in lines  # the tool length along the tool's X
+    assert "$TOOL = {X 0, Y 0, Z 350, A 0, B -90, C 0}" in lines  # the tool length along the tool's X
 
 
 def test_rotary_words_need_a_machine_definition() -> None:

@@ -22,7 +22,7 @@ from postproc.krl import parse_text as parse_krl
 from postproc.krl.bulkedit import format_numbers_ascii
 from postproc.krl.emit import format_numbers
 
-TOOL = np.array([300.0, 0, 0, 0, 0, 0])
+TOOL = np.array([0, 0, 300.0, 0, -90, 0])
 BASE = np.array([1800.0, 0, 700, 0, 0, 0])
 HOME = np.array([0.0, -90, 90, 0, 0, 0])
 LIN = re.compile(r"^LIN \{X (\S+), Y (\S+), Z (\S+), A \S+, B \S+, C \S+\}( C_DIS)?$")
@@ -222,7 +222,7 @@ def test_external_axes_blocks(tmp_path: Path) -> None:
 
     samples = ROOT / "samples" / "gcode"
     axes = load_cell_file(samples / "track_cell.toml")["external_axes"]
-    kw = dict(tool="300,0,0,0,0,0", base="1800,0,600,0,0,0", machine=samples / "track_u.toml", external_axes=axes)
+    kw = dict(tool="0,0,300,0,-90,0", base="1800,0,600,0,0,0", machine=samples / "track_u.toml", external_axes=axes)
     for options in ({}, {"points": "dat"}, {"arcs": "lin"}):
         with switches(block_min=1):
             fast, _, _ = generate_krl(samples / "track_seam.ngc", "kuka_kr210_2", **kw, **options)
@@ -237,7 +237,7 @@ def test_warnings_path_of_generate_krl_keeps_line_map_ints(tmp_path: Path) -> No
     result is the same as the per-move path's, all plain ints."""
     p = tmp_path / "w.ngc"
     p.write_text("G21 G0 X0 Y0 Z5\nG43 H1\n" + "".join(f"G1 X{i}.5 F600\n" for i in range(50)) + "M2\n")
-    kw = dict(tool="300,0,0,0,0,0", base="1800,0,600,0,0,0")
+    kw = dict(tool="0,0,300,0,-90,0", base="1800,0,600,0,0,0")
     with switches(block_min=1):
         fast, tp, _ = generate_krl(p, "kuka_kr210_2", **kw)
     with switches(per_move=True):

@@ -17,7 +17,7 @@ from postproc.krl import parse_text as parse_krl
 from tests.gcode.test_krlgen_bulk import OPTIONS, _long_program, programs, switches, toolpath
 from postproc.gcode.krlgen import KrlOptions, generate
 
-TOOL = np.array([300.0, 0, 0, 0, 0, 0])
+TOOL = np.array([0, 0, 300.0, 0, -90, 0])
 BASE = np.array([1800.0, 0, 700, 0, 0, 0])
 HOME = np.array([0.0, -90, 90, 0, 0, 0])
 
@@ -84,7 +84,7 @@ def test_external_axes_and_warnings() -> None:
 
     samples = ROOT / "samples" / "gcode"
     axes = load_cell_file(samples / "track_cell.toml")["external_axes"]
-    kw = dict(tool="300,0,0,0,0,0", base="1800,0,600,0,0,0", machine=samples / "track_u.toml", external_axes=axes)
+    kw = dict(tool="0,0,300,0,-90,0", base="1800,0,600,0,0,0", machine=samples / "track_u.toml", external_axes=axes)
     with switches(block_min=1):
         gen, _, _ = generate_krl(samples / "track_seam.ngc", "kuka_kr210_2", **kw)
     assert gen.motions is not None and ", E1 " in gen.src
@@ -95,7 +95,7 @@ def test_warning_lines_shift_the_rows(tmp_path: Path) -> None:
     p = tmp_path / "w.ngc"
     p.write_text("G21 G0 X0 Y0 Z5\nG43 H1\n" + "".join(f"G1 X{i}.5 Y-{i}.25 F600\n" for i in range(200)) + "M2\n")
     with switches(block_min=1):
-        gen, tp, _ = generate_krl(p, "kuka_kr210_2", tool="300,0,0,0,0,0", base="1800,0,600,0,0,0")
+        gen, tp, _ = generate_krl(p, "kuka_kr210_2", tool="0,0,300,0,-90,0", base="1800,0,600,0,0,0")
     assert tp.warnings and ";* warning:" in gen.src and gen.motions is not None
     assert_same_rows(gen.src, gen.motions)
     assert_same_program(gen.src, gen.motions)

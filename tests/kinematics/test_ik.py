@@ -87,11 +87,13 @@ def test_vectorized_equals_per_pose_reference(rid):
 def test_home_poses_from_robots_md():
     kr6 = load_robot("kuka_kr6_r700_sixx")
     T = kr6.fk(np.deg2rad([0, -90, 90, 0, 0, 0]))
-    assert np.allclose(T[:3, 3], [470, 0, 750], atol=1e-9) and np.allclose(T[:3, :3], np.eye(3), atol=1e-15)
+    # KUKA $FLANGE: Z out of the flange, {A 0, B 90, C 0} at home (docs/conventions.md)
+    assert np.allclose(T[:3, 3], [470, 0, 750], atol=1e-9)
+    assert np.allclose(T[:3, :3], [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], atol=1e-15)
     kr120 = load_robot("kuka_kr120_r2500_pro")
     assert np.allclose(kr120.fk(kr120.home_rad)[:3, 3], [1565, 0, 1784], atol=1e-9)
-    # flange X axis out of the flange: along +x at home
-    assert np.allclose(kr120.fk(kr120.home_rad)[:3, 0], [1, 0, 0])
+    # flange Z axis out of the flange: along +x at home
+    assert np.allclose(kr120.fk(kr120.home_rad)[:3, 2], [1, 0, 0])
     # A1 = +30° moves the TCP towards −y
     assert kr6.fk(np.deg2rad([30, -90, 90, 0, 0, 0]))[1, 3] < 0
     S, T_ = kr6.status_turn(kr6.home_rad)
@@ -275,8 +277,7 @@ def test_palletizer_flange_horizontal_and_closures(rid):
     robot = load_robot(rid)
     q = random_joints(robot, 500, seed=3)
     T = robot.fk(q)
-    tool_axis = T[:, :3, 2] if robot.vendor == "ABB" else T[:, :3, 0]
-    assert np.allclose(tool_axis, [0, 0, -1], atol=1e-14)
+    assert np.allclose(T[:, :3, 2], [0, 0, -1], atol=1e-14)  # flange Z (out of the flange) points down
     fr = robot.fk_frames(q)
     assert np.allclose(fr["flange"], T, atol=1e-9)
     for c in robot.chain.closures:

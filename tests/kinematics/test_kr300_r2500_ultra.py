@@ -20,7 +20,7 @@ def test_geometry_of_the_sources() -> None:
     # home: upper arm vertical, forearm horizontal, flange 240 mm beyond the wrist centre
     T = r.fk(r.home_rad)
     assert np.allclose(T[:3, 3], [350 + 1000 + 240, 0, 675 + 1150 - 41], atol=1e-9)
-    assert np.allclose(T[:3, :3], np.eye(3), atol=1e-12)  # KUKA shows A, B, C = 0, 0, 0 at home
+    assert np.allclose(T[:3, :3], [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], atol=1e-12)  # KUKA shows A 0, B 90, C 0 at home
     # reach to the wrist centre with the arm stretched forward: within 5 mm of KUKA's 2,496 mm
     reach = p.a1 + p.c2 + math.hypot(p.c3, p.a2)
     assert abs(reach - 2496.0) < 5.0
@@ -32,8 +32,8 @@ def test_same_arm_as_the_kr120_r2500_pro_but_the_wrist() -> None:
     kr120 = load_robot("kuka_kr120_r2500_pro")
     q = random_joints(kr300, 200, seed=3)
     T300, T120 = kr300.fk(q), kr120.fk(q)
-    c300 = T300[:, :3, 3] - 240.0 * T300[:, :3, 0]  # flange X out of the flange
-    c120 = T120[:, :3, 3] - 215.0 * T120[:, :3, 0]
+    c300 = T300[:, :3, 3] - 240.0 * T300[:, :3, 2]  # flange Z out of the flange
+    c120 = T120[:, :3, 3] - 215.0 * T120[:, :3, 2]
     assert np.abs(c300 - c120).max() < 1e-9
     assert np.allclose(T300[:, :3, :3], T120[:, :3, :3], atol=1e-12)
 

@@ -10,8 +10,8 @@ from postproc.kinematics import load_robot, pose_from_xyzabc
 from postproc.kinematics.frames import invert_transforms
 from postproc.timing.path import wrap
 
-TOOL_T = np.array([300.0, 0.0, 0.0])
-TOOL = pose_from_xyzabc([300.0, 0, 0, 0, 0, 0])
+TOOL_T = np.array([0.0, 0.0, 300.0])  # the TCP in the flange frame (Z out of the flange)
+TOOL = pose_from_xyzabc([0, 0, 300.0, 0, -90, 0])
 
 
 @cache
