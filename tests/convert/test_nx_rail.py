@@ -3,7 +3,7 @@
 The corpus file HugoDanielson__Gcode2krl__sticky.dat (Siemens NX CAM -> KRL, a DEF program
 stored as .dat) drives a KUKA KR 300 R2500 ultra on a rail: every target carries E1..E6 with
 E2 = 850 (the rail parked), $BASE and $TOOL are set inline. The cell file is a documented guess
-(we do not know the real cell): rail E2 along WORLD X, ROBROOT(850) at WORLD (50, 0, -1400).
+(we do not know the real cell): rail E2 along WORLD X, ROBROOT(850) at WORLD (50, 0, 800).
 
 The program turns the tool about its (vertical) axis by up to 180 deg between two neighbouring
 LIN targets (871 LIN steps turn it by more than 30 deg). configure allows a joint step of
