@@ -2,6 +2,7 @@
 
 It holds what a CAM plugin would otherwise repeat on every call, so the call is short::
 
+    format = 2                           # required with a tool: the TCP in KUKA's $FLANGE (Z out)
     robot = "kuka_kr210_2"
     tool = [0, 0, 300, 0, -90, 0]        # X, Y, Z mm, A, B, C deg (or "0,0,300,0,-90,0")
     base = [2432.5, 0, 300, 0, 0, 180]
@@ -47,7 +48,9 @@ from postproc.errors import InputError
 from postproc.tomlreader import load_toml
 
 CELL_FILE = "postproc.toml"
-_TOP = {"robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict,
+#: Cell file format. 2: ``tool`` is in the controller's flange frame (KUKA $FLANGE, Z out of the flange).
+CELL_FORMAT = 2
+_TOP = {"format": int, "robot": str, "tool": (list, str), "base": (list, str), "config": str, "calibration": str, "output": dict, "checks": dict,
         "external_axes": list, "geometry": str}
 _OUTPUT = {"dir": str, "max_lines": int, "max_bytes": int, "report": str, "points": str, "rapid": str, "arcs": str}
 _CHECKS = {"margin_deg": (int, float), "wrist_deg": (int, float), "shoulder_mm": (int, float), "elbow_deg": (int, float),
@@ -80,6 +83,15 @@ def load_cell_file(path: str | Path | None) -> dict:
     _check(p, doc, _TOP, "")
     _check(p, doc.get("output", {}), _OUTPUT, "output.")
     _check(p, doc.get("checks", {}), _CHECKS, "checks.")
+    fmt = doc.get("format")
+    if fmt is not None and fmt != CELL_FORMAT:
+        raise InputError(f"{p}: format: {fmt} is not supported (this version reads {CELL_FORMAT})")
+    if fmt is None and "tool" in doc:
+        raise InputError(
+            f"{p}: tool without format = 2: a cell file written before format 2 gave the tool in a KUKA flange "
+            "frame with X out of the flange (KUKA's $FLANGE has Z out). Convert a KUKA robot's tool T -> "
+            "Ry(-90 deg)·T (a tool X, Y, Z, 0, 0, 0 becomes -Z, Y, X, 0, -90, 0: a 300 mm tool along the flange "
+            "axis is [0, 0, 300, 0, -90, 0]); then write format = 2 (another vendor's file only needs that line)")
     out: dict = {}
     for key in ("robot", "tool", "base"):
         if key in doc:

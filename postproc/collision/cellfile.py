@@ -39,6 +39,14 @@ from postproc.tomlreader import TomlReader, load_toml
 #: Radius (mm) of the default tool, a cylinder from the flange to the TCP.
 DEFAULT_TOOL_RADIUS_MM = 20.0
 
+#: Format 2: tool bodies on the flange are in the controller's flange frame (KUKA $FLANGE, Z out).
+#: Format 1 (the default when absent) is read only without such bodies.
+GEOMETRY_FORMAT = 2
+FORMAT_1_TOOL_CONVERSION = (
+    "a tool body on the flange needs format = 2: before format 2 its frame was in a KUKA flange frame with X "
+    "out of the flange (KUKA's $FLANGE has Z out). Convert a KUKA robot's frame T -> Ry(-90 deg)·T (a point "
+    "(x, y, z) -> (-z, y, x)); then write format = 2 (another vendor's file only needs that line)"
+)
 _TOP = {"format", "name", "allow", "frames", "robot", "tool", "body"}
 _ROBOT = {"check_base"}
 _TOOL = {"radius_mm", "body"}
@@ -165,8 +173,8 @@ def load_cell_geometry(path: str | Path) -> CellGeometry:
     doc = load_toml(path, CellGeometryError)
     rd.keys(doc, _TOP, "")
     fmt = rd.num(doc, "format", "", 1)
-    if fmt != 1:
-        raise rd.fail("format", f"unsupported format {fmt:g} (this version reads 1)")
+    if fmt not in (1, GEOMETRY_FORMAT):
+        raise rd.fail("format", f"unsupported format {fmt:g} (this version reads {GEOMETRY_FORMAT})")
     name = rd.text(doc, "name", "", path.stem)
     frames: dict[str, NDArray[np.float64]] = {}
     for k, v in rd.table(doc, "frames", "", {}).items():
@@ -181,7 +189,11 @@ def load_cell_geometry(path: str | Path) -> CellGeometry:
     tool_t = rd.table(doc, "tool", "", {})
     rd.keys(tool_t, _TOOL, "tool")
     radius = rd.num(tool_t, "radius_mm", "tool", DEFAULT_TOOL_RADIUS_MM, positive=True)
-    tool = tuple(_body(rd, t, f"tool.body[{i}]", frames, True) for i, t in enumerate(rd.tables(tool_t, "body", "tool")))
+    tool_tables = rd.tables(tool_t, "body", "tool")
+    on_flange = [i for i, t in enumerate(tool_tables) if t.get("parent", "flange") == "flange"]
+    if fmt == 1 and on_flange:
+        raise rd.fail(f"tool.body[{on_flange[0]}]", FORMAT_1_TOOL_CONVERSION)
+    tool = tuple(_body(rd, t, f"tool.body[{i}]", frames, True) for i, t in enumerate(tool_tables))
     if tool and "radius_mm" in tool_t:
         raise rd.fail("tool.radius_mm", "only for the default tool; the tool here is given by [[tool.body]]")
     bodies = tuple(_body(rd, t, f"body[{i}]", frames, False) for i, t in enumerate(rd.tables(doc, "body", "")))

@@ -36,7 +36,7 @@ def test_all_shapes_and_tool_bodies(tmp_path):
     trimesh = pytest.importorskip("trimesh")
     trimesh.creation.box((10, 20, 30)).export(tmp_path / "m.stl")
     g = load_cell_geometry(_write(tmp_path, """
-format = 1
+format = 2
 name = "shapes"
 allow = [["A*", "pipe"]]
 [robot]
@@ -46,7 +46,7 @@ name = "spindle"
 shape = "cylinder"
 radius_mm = 50
 length_mm = 200
-frame = [100, 0, 0, 0, 90, 0]
+frame = [0, 0, 100, 0, 0, 0]
 [[tool.body]]
 name = "tip"
 shape = "sphere"
@@ -83,7 +83,7 @@ scale = 2
     assert [b.shape.kind for b in g.bodies] == ["box", "cylinder", "capsule", "sphere", "plane", "mesh"]
     assert g.tool_names == ("spindle", "tip") and [b.parent for b in g.tool] == ["flange", "tcp"]
     assert g.check_base and g.name == "shapes"
-    np.testing.assert_allclose(g.tool[0].shape2parent, pose_from_xyzabc([100, 0, 0, 0, 90, 0]))
+    np.testing.assert_allclose(g.tool[0].shape2parent, pose_from_xyzabc([0, 0, 100, 0, 0, 0]))
     m = g.bodies[-1].shape
     np.testing.assert_allclose(m.vertices.max(axis=0) - m.vertices.min(axis=0), [20, 40, 60])
     assert g.allowed("A3", "pipe") and g.allowed("pipe", "A5") and not g.allowed("tool", "pipe")
@@ -93,7 +93,8 @@ scale = 2
     "text, message",
     [
         ("colour = 1\n", r"colour: unknown key \(allowed here: allow, body, format, frames, name, robot, tool\)"),
-        ("format = 2\n", r"format: unsupported format 2"),
+        ("format = 3\n", r"format: unsupported format 3 \(this version reads 2\)"),
+        ("[[tool.body]]\nname = 's'\nshape = 'sphere'\nradius_mm = 5\n", r"tool\.body\[0\]: a tool body on the flange needs format = 2.*\(-z, y, x\)"),
         ("[[body]]\nshape = 'box'\nsize_mm = [1, 1, 1]\n", r"body\[0\]\.name: missing"),
         ("[[body]]\nname = 'a'\n", r"body\[0\]\.shape: missing"),
         ("[[body]]\nname = 'a'\nshape = 'cone'\n", r"body\[0\]\.shape: must be one of box, cylinder"),
@@ -112,9 +113,9 @@ scale = 2
         ("[[body]]\nname = 'a'\nshape = 'plane'\n[[body]]\nname = 'a'\nshape = 'plane'\n", r"body\[1\]\.name: duplicate name 'a'"),
         ("[[body]]\nname = 'tool'\nshape = 'plane'\n", r"'tool' names the default tool"),
         ("[tool]\nradius_mm = 0\n", r"tool\.radius_mm: must be positive"),
-        ("[tool]\nradius_mm = 5\n[[tool.body]]\nname = 't'\nshape = 'sphere'\nradius_mm = 4\n", r"tool\.radius_mm: only for the default tool"),
-        ("[[tool.body]]\nname = 't'\nshape = 'plane'\n", r"tool\.body\[0\]\.shape: a tool cannot be a plane"),
-        ("[[tool.body]]\nname = 't'\nshape = 'sphere'\nradius_mm = 4\nparent = 'A6'\n", r"parent must be 'flange' or 'tcp'"),
+        ("format = 2\n[tool]\nradius_mm = 5\n[[tool.body]]\nname = 't'\nshape = 'sphere'\nradius_mm = 4\n", r"tool\.radius_mm: only for the default tool"),
+        ("format = 2\n[[tool.body]]\nname = 't'\nshape = 'plane'\n", r"tool\.body\[0\]\.shape: a tool cannot be a plane"),
+        ("format = 2\n[[tool.body]]\nname = 't'\nshape = 'sphere'\nradius_mm = 4\nparent = 'A6'\n", r"parent must be 'flange' or 'tcp'"),
         ("[robot]\ncheck_base = 1\n", r"robot\.check_base: must be true or false"),
         ("[robot]\nbase = 1\n", r"robot\.base: unknown key"),
         ("allow = [['tool']]\n", r"allow\[0\]: must be a pair"),

@@ -244,7 +244,7 @@ def test_tool_as_mesh_bodies_and_at_the_tcp(kr210, tmp_path):
     # at home the flange is at X 1680, the TCP at X 1980 (Z 1945); the box face at X 1950
     box = '[[body]]\nname = "box"\nshape = "box"\nsize_mm = [200, 200, 200]\nframe = [2050, 0, 1945, 0, 0, 0]\n'
     default = _cell(tmp_path, box, "default.toml")
-    meshed = _cell(tmp_path, box + """
+    meshed = _cell(tmp_path, "format = 2\n" + box + """
 [[tool.body]]
 name = "punch"
 shape = "mesh"

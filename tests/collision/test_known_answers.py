@@ -118,13 +118,13 @@ def test_clearance_of_6_mm_passes_5_and_fails_7(kr210, tmp_path, mesh):
 def test_tool_folded_back_against_the_forearm(kr210, tmp_path):
     """A5 = 120°: a long capsule tool against the forearm, distance from independent geometry."""
     r_tool = 30.0
-    geo = load_cell_geometry(_cell(tmp_path, f"""
+    geo = load_cell_geometry(_cell(tmp_path, f"""format = 2
 [[tool.body]]
 name = "lance"
 shape = "capsule"
 radius_mm = {r_tool}
 length_mm = 1000
-frame = [500, 0, 0, 0, 90, 0]
+frame = [0, 0, 500, 0, 0, 0]
 """))
     q = _deg([0, -90, 90, 0, 120, 0])
     res = check_collisions(kr210, q[None], [7], [False], tool2flange=np.eye(4), geometry=geo, margin_mm=1000.0)
@@ -132,7 +132,7 @@ frame = [500, 0, 0, 0, 90, 0]
     a, b = fr["A3"][:3, 3], fr["A4"][:3, 3]  # the forearm segment
     F = fr["flange"]
     s = np.linspace(0.0, 1000.0, 200001)
-    tool_axis = F[:3, 3] + s[:, None] * F[:3, 0]  # along the flange X axis
+    tool_axis = F[:3, 3] + s[:, None] * F[:3, 2]  # along the flange Z axis, out of the flange
     t = np.clip((tool_axis - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
     ref = np.linalg.norm(tool_axis - (a + t[:, None] * (b - a)), axis=1).min() - FOREARM_R - r_tool
     found = {h.bodies: h for h in res.hits}

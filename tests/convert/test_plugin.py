@@ -52,7 +52,7 @@ def test_cell_file(tmp_path: Path, capsys) -> None:
     text = text.replace("$TOOL = {X 0, Y 0, Z 300, A 0, B -90, C 0}\n", "").replace("$BASE = $NULLFRAME\n", "")
     (tmp_path / "wrist_pass.src").write_text(text)
     (tmp_path / "postproc.toml").write_text(
-        'robot = "kuka_kr210_2"\ntool = [0, 0, 300, 0, -90, 0]\nbase = "0,0,0,0,0,0"\n[output]\ndir = "robot_out"\nreport = "r.json"\n[checks]\nwrist_deg = 0.5\n'
+        'format = 2\nrobot = "kuka_kr210_2"\ntool = [0, 0, 300, 0, -90, 0]\nbase = "0,0,0,0,0,0"\n[output]\ndir = "robot_out"\nreport = "r.json"\n[checks]\nwrist_deg = 0.5\n'
     )
     cwd = os.getcwd()
     os.chdir(tmp_path)
@@ -80,7 +80,9 @@ def test_cell_file(tmp_path: Path, capsys) -> None:
     "content,message",
     [
         ('robot = "kuka_kr210_2"\ncolour = "red"\n', "colour: unknown key"),
-        ('robot = "kuka_kr210_2"\ntool = [1, 2]\n', "tool: expected 6 numbers"),
+        ('format = 2\nrobot = "kuka_kr210_2"\ntool = [1, 2]\n', "tool: expected 6 numbers"),
+        ('robot = "kuka_kr210_2"\ntool = [300, 0, 0, 0, 0, 0]\n', "tool without format = 2"),
+        ('format = 1\nrobot = "kuka_kr210_2"\n', "format: 1 is not supported (this version reads 2)"),
         ('robot = 5\n', "robot: expected str"),
         ('robot = "kuka_kr210_2"\n[checks]\nwrist_deg = "x"\n', "checks.wrist_deg: expected"),
         ("robot = \n", "not valid TOML"),
@@ -115,7 +117,7 @@ def test_no_robot_anywhere(tmp_path: Path, capsys) -> None:
 
 def test_cell_file_output_style_for_gcode(tmp_path: Path, capsys) -> None:
     (tmp_path / "cell.toml").write_text(
-        'robot = "kuka_kr210_2"\ntool = "0,0,200,0,0,0"\nbase = "1800,0,600,0,0,0"\n[output]\npoints = "dat"\n'
+        'format = 2\nrobot = "kuka_kr210_2"\ntool = "0,0,200,0,-90,0"\nbase = "1800,0,600,0,0,0"\n[output]\npoints = "dat"\n'
     )
     code = main(["convert", str(SAMPLES / "gcode" / "demo_part.ngc"), "--cell", str(tmp_path / "cell.toml"), "-o", str(tmp_path / "o"), "--no-timing"])
     assert code == 0, capsys.readouterr().err
