@@ -48,17 +48,26 @@ class Cell:
 
 
 def parse_frame_arg(text: str, what: str) -> Frame:
-    """``"X,Y,Z,A,B,C"`` (mm, deg) from the command line; fewer values are padded with 0."""
-    parts = [p.strip() for p in text.replace(";", ",").split(",") if p.strip()]
-    if not 1 <= len(parts) <= 6:
-        raise InputError(f"--{what} needs X,Y,Z,A,B,C (mm, degrees), got {text!r}")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise InputError(f"--{what} needs numbers X,Y,Z,A,B,C (mm, degrees), got {text!r}") from None
-    if not all(math.isfinite(v) and abs(v) < 1e7 for v in values):
-        raise InputError(f"--{what} values must be finite and below 1e7, got {text!r}")
-    values += [0.0] * (6 - len(values))
+    """Exactly six finite numbers X, Y, Z (mm), A, B, C (deg): ``"X,Y,Z,A,B,C"`` or ``"X Y Z A B C"``.
+
+    Nothing is padded or skipped: an empty field, a missing or extra value, or a value that is not
+    a finite number is an :class:`InputError` that shows what was given (exit 2)."""
+    s = text.strip()
+    parts = [p.strip() for p in s.split(",")] if "," in s else s.split()
+    head = f"--{what} needs six numbers X,Y,Z,A,B,C (mm, degrees), got {text!r}"
+    if "" in parts:
+        raise InputError(f"{head}: field {parts.index('') + 1} is empty")
+    if len(parts) != 6:
+        raise InputError(f"{head}: {len(parts)} value{'s' if len(parts) != 1 else ''}")
+    values = []
+    for i, p in enumerate(parts, start=1):
+        try:
+            v = float(p)
+        except ValueError:
+            raise InputError(f"{head}: {p!r} (value {i}) is not a number") from None
+        if not (math.isfinite(v) and abs(v) < 1e7):
+            raise InputError(f"{head}: {p!r} (value {i}) is not a finite number below 1e7")
+        values.append(v)
     return Frame(tuple(values), f"--{what}")  # type: ignore[arg-type]
 
 

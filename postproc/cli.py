@@ -46,6 +46,16 @@ def build_parser() -> argparse.ArgumentParser:
 # Options whose value may start with '-' (a frame such as -5,0,200,0,90,0): argparse would
 # take the value for an option, so "--tool -5,..." is rewritten as "--tool=-5,...".
 VALUE_OPTIONS = ("--tool", "--base", "--placements")
+# Frames may also be given as six words ("--tool 0 0 250 0 -90 0"): joined into one value.
+FRAME_OPTIONS = ("--tool", "--base")
+
+
+def _is_number(word: str) -> bool:
+    try:
+        float(word.rstrip(","))
+    except ValueError:
+        return False
+    return True
 
 
 def _join_values(argv: list[str]) -> list[str]:
@@ -53,6 +63,10 @@ def _join_values(argv: list[str]) -> list[str]:
     i = 0
     while i < len(argv):
         arg = argv[i]
+        if arg in FRAME_OPTIONS and i + 6 < len(argv) and all(_is_number(w) for w in argv[i + 1:i + 7]):
+            out.append(f"{arg}={','.join(w.rstrip(',') for w in argv[i + 1:i + 7])}")
+            i += 7
+            continue
         if arg in VALUE_OPTIONS and i + 1 < len(argv):
             out.append(f"{arg}={argv[i + 1]}")
             i += 2

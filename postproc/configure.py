@@ -30,6 +30,7 @@ from postproc.toolpath import (
     FLAG_STATUS,
     FLAG_UNREACHABLE,
     Toolpath,
+    robot_joints,
 )
 
 TWO_PI = 2.0 * math.pi
@@ -102,7 +103,7 @@ def all_solutions(robot, toolpath: Toolpath, start: int = 0, stop: int | None = 
     if cart.any():
         sol[cart] = robot.ik(toolpath.flange2robot[start:stop][cart])
     if joint.any():
-        q = toolpath.joint_target[start:stop][joint][:, : robot.n_axes]
+        q = robot_joints(toolpath.joint_target[start:stop][joint], robot)
         S, _ = robot.status_turn(q)
         match = robot.branches_matching_status(S)  # (M, k)
         sol[np.flatnonzero(joint)[:, None], np.arange(k)[None, :]] = np.where(match[:, :, None], q[:, None, :], np.nan)
@@ -315,6 +316,11 @@ def configure(robot, toolpath: Toolpath, settings: ConfigureSettings = Configure
     reachable = bad_count == 0
     no_flip = max_step <= math.radians(settings.flip_deg)
     valid = in_limits & reachable[:, :, None] & no_flip[:, :, None]
+    # an axis target is where the program says: its chain keeps the turns as written (an ABB
+    # A6 = 0 of ±400° is never moved to -360°)
+    joint_start = toolpath.is_joint[starts]
+    if joint_start.any():
+        valid[joint_start] &= (offsets == 0).all(axis=1)
 
     # the program's S and T at chain starts (PTP motions)
     S_prog = toolpath.status[starts]
@@ -462,7 +468,7 @@ def reconfigure(robot, toolpath: Toolpath, previous: Configuration, settings: Co
     branch = forked.empty(n, previous.branch.dtype, shared=shared)
     branch[:] = previous.branch
     raw_st = forked.empty((2, n), np.int64, shared=shared)  # S and T of the joints, before _status_turn
-    joints[is_joint] = toolpath.joint_target[is_joint][:, :nax]
+    joints[is_joint] = robot_joints(toolpath.joint_target[is_joint], robot)
 
     def solve(lo: int, hi: int) -> bool:
         """Points cart[lo:hi] in their previous states; False where one has no solution there."""

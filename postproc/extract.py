@@ -40,7 +40,7 @@ from postproc.krl.ir import (
     Verbatim,
 )
 from postproc.krl.source import line_text
-from postproc.toolpath import ORI_TYPES, REF_DECL, REF_INLINE, REF_NONE, REF_ROW, Toolpath
+from postproc.toolpath import ORI_TYPES, REF_DECL, REF_INLINE, REF_NONE, REF_ROW, Toolpath, robot_joints
 
 POINT_TYPES = {"E6POS", "POS", "FRAME", "E6AXIS", "AXIS"}
 CONTINUOUS_KINDS = {"LIN", "CIRC", "LIN_REL", "CIRC_REL", "SLIN", "SCIRC", "SLIN_REL", "SCIRC_REL", "SPL"}
@@ -266,7 +266,7 @@ def _poses(cols, rows: np.ndarray, stacks, robot, external_axes: tuple) -> np.nd
             out[c] = external.place(external_axes, out[c], cols["external"][idx])
     j = np.flatnonzero(joint)
     if j.size:
-        out[j] = robot.fk(cols["joint_target"][rows[j]])
+        out[j] = robot.fk(robot_joints(cols["joint_target"][rows[j]], robot))
     return out
 
 
@@ -465,11 +465,16 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
         if rel[axis].any():
             r = int(np.flatnonzero(axis & rel)[0])
             raise _err(src, _row_span(src, st.first + r), "PTP_REL with axis values is not supported: write the axis target")
-        full_axis = (mask[axis] & 0x3F) == 0x3F
+        own = sum(1 << (a - 1) for a in robot.axis_numbers)
+        foreign = (mask[axis] & 0x3F & ~own) != 0
+        if foreign.any():
+            r = int(np.flatnonzero(axis)[np.flatnonzero(foreign)[0]])
+            raise _err(src, _row_span(src, st.first + r), _foreign_axis(robot, int(mask[axis][np.flatnonzero(foreign)[0]]) & 0x3F & ~own))
+        full_axis = (mask[axis] & own) == own
         if not full_axis.all():
             r = int(np.flatnonzero(axis)[np.flatnonzero(~full_axis)[0]])
             if state.q is None:
-                raise _err(src, _row_span(src, st.first + r), "a partial axis target needs the previous joints: write A1..A6")
+                raise _err(src, _row_span(src, st.first + r), f"a partial axis target needs the previous joints: write {_own_names(robot)}")
         joint[axis] = np.radians(values[axis])
     cart = ~axis
     if cart.any():
@@ -617,6 +622,16 @@ def _circular_angle(src: Program, st: Motion, start: np.ndarray, aux: np.ndarray
     return new_end, new_aux, arc
 
 
+def _own_names(robot) -> str:
+    return ", ".join(AXIS_FIELDS[a - 1] for a in robot.axis_numbers)
+
+
+def _foreign_axis(robot, bits: int) -> str:
+    """The message for axis fields the robot does not have (``bits``: A1 = 1 … A6 = 32)."""
+    names = [AXIS_FIELDS[i] for i in range(6) if bits >> i & 1]
+    return f"{robot.name} has no axis {', '.join(names)} (its axes: {_own_names(robot)})"
+
+
 def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, symbol_names, robot):
     agg, ref_kind, ref = _resolve(src, st.span, st.target, symbols, symbol_names)
     if agg is None:
@@ -636,10 +651,14 @@ def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, s
     if is_axis:
         if st.kind.endswith("_REL"):
             raise _err(src, st.span, f"{st.kind} with axis values is not supported: write the axis target")
+        own = [AXIS_FIELDS[a - 1] for a in robot.axis_numbers]
+        foreign = [k for k in AXIS_FIELDS if k in nums and k not in own]
+        if foreign:
+            raise _err(src, st.span, _foreign_axis(robot, sum(1 << AXIS_FIELDS.index(k) for k in foreign)))
         q = np.array([nums.get(k, np.nan) for k in AXIS_FIELDS])
-        if np.isnan(q).any():
+        if any(k not in nums for k in own):
             if state.q is None:
-                raise _err(src, st.span, "a partial axis target needs the previous joints: write A1..A6")
+                raise _err(src, st.span, f"a partial axis target needs the previous joints: write {_own_names(robot)}")
             q = np.where(np.isnan(q), np.degrees(state.q), q)
         joint = np.radians(q)
         state.q = joint.copy()

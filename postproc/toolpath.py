@@ -109,3 +109,8 @@ class Toolpath:
 
     def with_(self, **changes) -> "Toolpath":
         return replace(self, **changes)
+
+
+def robot_joints(joint_target: np.ndarray, robot) -> np.ndarray:
+    """Joint targets (..., 6) by KRL field A1..A6 → the robot's own axes (..., n) (a KR 180 PA: A1, A2, A3, A6)."""
+    return joint_target[..., np.asarray(robot.axis_numbers) - 1]

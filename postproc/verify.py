@@ -27,7 +27,7 @@ from postproc.configure import Problem
 from postproc.extract import extract, flange_rows
 from postproc.krl import parse_bytes
 from postproc.sampling import interior_samples, sample_flanges
-from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNREACHABLE
+from postproc.toolpath import FLAG_FLIP, FLAG_JOINT_LIMIT, FLAG_STATUS, FLAG_UNREACHABLE, robot_joints
 
 TWO_PI = 2.0 * math.pi
 FLAG_VERIFY = 1 << 8
@@ -94,7 +94,7 @@ def verify(
     q = forked.full((n, robot.n_axes), np.nan, shared=shared)
     dp = forked.empty(n, shared=shared)
     da = forked.empty(n, shared=shared)
-    q[joint] = tp.joint_target[joint][:, : robot.n_axes]
+    q[joint] = robot_joints(tp.joint_target[joint], robot)
     ptp_all = ~tp.continuous
     ptp_all[0] = True
 

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 
+from postproc.cell import parse_frame_arg
 from postproc.errors import EXIT_OK, InputError
 from postproc.kinematics import Robot, load_robot, pose_from_xyzabc, xyzabc_from_pose
 from postproc.kinematics.kuka import format_status_turn
@@ -16,8 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fk", help="forward kinematics: joints (deg) -> flange pose (mm, deg)")
     p.add_argument("robot", help="robot id (see `postproc robots`) or a .toml path")
     p.add_argument("joints", nargs="+", help="axis values in degrees, A1 first")
-    p.add_argument("--tool", nargs=6, metavar=("X", "Y", "Z", "A", "B", "C"),
-                   help="TCP in the flange frame (mm, deg); the pose and Jacobian are then the TCP's")
+    p.add_argument("--tool", metavar="X,Y,Z,A,B,C",
+                   help="TCP in the flange frame (mm, deg; six numbers, also as six words X Y Z A B C); the pose and Jacobian are then the TCP's")
     p.add_argument("--frames", action="store_true", help="also print the position of every joint, passive ones too")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)
@@ -42,7 +43,7 @@ def parse_numbers(values: list[str], n: int, what: str) -> np.ndarray:
 def tool_transform(args: argparse.Namespace) -> np.ndarray | None:
     if not getattr(args, "tool", None):
         return None
-    return pose_from_xyzabc(parse_numbers(args.tool, 6, "--tool"))
+    return pose_from_xyzabc(np.array(parse_frame_arg(args.tool, "tool").xyzabc))
 
 
 def measures(robot: Robot, q: np.ndarray) -> dict:
@@ -56,6 +57,17 @@ def measures(robot: Robot, q: np.ndarray) -> dict:
         "within_limits": bool(robot.within_limits(q)),
         **{k: float(v) for k, v in sing.items()},
     }
+
+
+def f4(v: float) -> str:
+    """Four decimals, never '-0.0000' (a rounded zero has no sign)."""
+    s = f"{v:.4f}"
+    return "0.0000" if s == "-0.0000" else s
+
+
+def format_pose(pose) -> str:
+    """``{X 470.0000, Y 0.0000, ...}``: a KUKA frame at four decimals (mm, deg)."""
+    return "{" + ", ".join(f"{k} {f4(v)}" for k, v in zip("XYZABC", pose)) + "}"
 
 
 def format_measures(m: dict) -> str:
@@ -82,11 +94,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
         return EXIT_OK
     print(f"{robot.name} ({robot.id})")
-    print("joints  " + "  ".join(f"{n} {v:.4f}" for n, v in zip(robot.joint_names, qd)))
+    print("joints  " + "  ".join(f"{n} {f4(v)}" for n, v in zip(robot.joint_names, qd)))
     label = "TCP" if tool is not None else "flange"
-    print(f"{label:7} {{X {pose[0]:.4f}, Y {pose[1]:.4f}, Z {pose[2]:.4f}, A {pose[3]:.4f}, B {pose[4]:.4f}, C {pose[5]:.4f}}}")
+    print(f"{label:7} {format_pose(pose)}")
     print("        " + format_measures(m))
     for k, v in frames.items():
         x, y, z = v[:3, 3]
-        print(f"  {k:7} {x:12.4f} {y:12.4f} {z:12.4f}")
+        print(f"  {k:7} {f4(x):>12} {f4(y):>12} {f4(z):>12}")
     return EXIT_OK

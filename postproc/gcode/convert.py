@@ -168,7 +168,7 @@ def generate_krl(path, robot, *, tool, base, machine=None, external_axes=(), **k
         source_name=Path(path).name, source_lines=program.n_lines,
     )
     gen = generate(tp, tool_f.as_array(), base_f.as_array(), home_deg, kopts, machine_def, bool(opts["tool_lengths"]),
-                   external_axes)
+                   external_axes, axis_names=robot_model.joint_names)
     if tp.warnings:
         lines = gen.src.split("\n")
         notes = [f";* warning: {Path(path).name}:{ln}: {msg}" for ln, msg in tp.warnings[:20]]

@@ -373,8 +373,12 @@ def _in_short_runs(stops: np.ndarray, before: np.ndarray, shortest: int) -> np.n
 
 
 def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOptions,
-             machine: Machine = THREE_AXIS, tool_lengths: bool = True, external_axes=()) -> Generated:
+             machine: Machine = THREE_AXIS, tool_lengths: bool = True, external_axes=(),
+             axis_names: tuple[str, ...] | None = None) -> Generated:
     """The KRL program of an interpreted G-code toolpath.
+
+    ``axis_names``: the robot's own axis names for the home PTP (a KR 180 PA: A1, A2, A3, A6);
+    default A1 … An.
 
     ``external_axes``: the cell's (postproc.external.ExternalAxis); every axis the machine
     maps a word to must be one of them, and every one of them must be mapped."""
@@ -439,7 +443,10 @@ def generate(tp: GcodeToolpath, tool_xyzabc, base_xyzabc, home_deg, opts: KrlOpt
     apo = opts.apo_mm
     out(f"$APO.CDIS = {_num(apo, 3)}")
     exact = False
-    home = "{" + ", ".join(f"A{i + 1} {_num(v, 3)}" for i, v in enumerate(home_deg)) + "}"
+    names = axis_names or tuple(f"A{i + 1}" for i in range(len(home_deg)))
+    if len(names) != len(home_deg):
+        raise InputError(f"home: {len(home_deg)} values for the axes {', '.join(names)}")
+    home = "{" + ", ".join(f"{n} {_num(v, 3)}" for n, v in zip(names, home_deg)) + "}"
     out(f"PTP {home}")
     events = sorted(tp.events, key=lambda e: e.index)
     vel_now = None

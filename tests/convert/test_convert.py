@@ -158,7 +158,7 @@ BAD = [
     ("tool nobody gave", "DEF a( )\n$TOOL = TOOL_DATA[3]\n$BASE = $NULLFRAME\nLIN {X 1800, Y 0, Z 1500, A 0, B 90, C 0}\nEND\n", [], ":2:1: error: the program selects TOOL_DATA[3]"),
     ("undeclared point", "DEF a( )\n$TOOL = {X 1}\n$BASE = $NULLFRAME\nPTP XP9\nEND\n", [], ":4:1: error: cannot resolve the target 'XP9'"),
     ("parse error", "DEF a( )\nLIN {X 1,\nEND\n", [], ":2:10: error: unexpected end of line"),
-    ("bad tool option", "DEF a( )\nEND\n", ["--tool", "1,2,x"], "--tool needs numbers"),
+    ("bad tool option", "DEF a( )\nEND\n", ["--tool", "1,2,x"], "--tool needs six numbers X,Y,Z,A,B,C (mm, degrees), got '1,2,x': 3 values"),
 ]
 
 

@@ -11,7 +11,7 @@ import pytest
 from postproc.errors import InputError
 from postproc.gcode import convert_gcode, generate_krl, is_gcode
 from postproc.krl import parse_file as parse_krl_file
-from tests.conftest import CORPUS, ROOT
+from tests.conftest import ROOT, corpus_dir
 
 SAMPLE = ROOT / "samples" / "gcode" / "demo_part.ngc"
 ROBOT = "kuka_kr210_2"
@@ -99,9 +99,12 @@ def test_is_gcode(tmp_path: Path) -> None:
     krl = tmp_path / "prog.txt"
     krl.write_text("DEF prog( )\nPTP {A1 0}\nLIN {X 1}\nEND\n")
     assert not is_gcode(krl)
-    for path in (CORPUS / "gcode").iterdir():
+
+
+def test_is_gcode_on_the_corpus() -> None:
+    for path in corpus_dir("gcode").iterdir():
         assert is_gcode(path), path.name
-    for path in (CORPUS / "krl").iterdir():
+    for path in corpus_dir("krl").iterdir():
         assert not is_gcode(path), path.name
 
 

@@ -20,7 +20,7 @@ from postproc.gcode import (
 )
 from postproc.gcode.dialects import detect_dialect
 from postproc.gcode.files import load_tool_table, load_var_file, parse_offsets
-from tests.conftest import CORPUS, ROOT
+from tests.conftest import CORPUS, ROOT, corpus_dir
 
 SAMPLES = ROOT / "samples" / "gcode"
 EXPECTED = Path(__file__).parent / "expected"
@@ -233,7 +233,7 @@ def test_refusals_name_the_place(text: str, where: str, message: str) -> None:
 
 def test_corpus_parses_without_unhandled_errors() -> None:
     """Every corpus file is interpreted or refused with file:line:col; nothing else escapes."""
-    files = sorted((CORPUS / "gcode").iterdir())
+    files = sorted(corpus_dir("gcode").iterdir())
     refused = {}
     for path in files:
         try:
