@@ -22,9 +22,11 @@ from numpy.typing import NDArray
 
 BIT2_RULES = ("A5<0", "A5>0", "A5<=0")
 
-#: Joint values within this of 0 (rad; 1e-9 rad is 2e-7 mm at 200 mm) count as 0 for S and T:
-#: floating-point noise of an exact 0 (an IK at A4 = 0) must not set a sign bit.
-SIGN_EPS_RAD = 1e-9
+#: Joint values within this of 0 (rad) count as 0 for S and T: the floating-point noise of an exact
+#: 0 (an IK at A4 = 0) must not set a sign bit. 1e-8 rad (5.7e-7 deg, 2.5e-5 mm at 2.5 m) is just
+#: above what the report's 6 decimals of a degree show as 0.0, so a T bit is set only for a value
+#: the report shows as negative.
+SIGN_EPS_RAD = 1e-8
 
 
 def turn_bits(q: NDArray[np.float64], axis_numbers: tuple[int, ...]) -> NDArray[np.int64]:
