@@ -465,11 +465,11 @@ def _rows_chunk(src: Program, st: MotionRows, state: _State, need_frames, robot)
         if rel[axis].any():
             r = int(np.flatnonzero(axis & rel)[0])
             raise _err(src, _row_span(src, st.first + r), "PTP_REL with axis values is not supported: write the axis target")
-        own = sum(1 << (a - 1) for a in robot.axis_numbers)
-        foreign = (mask[axis] & 0x3F & ~own) != 0
+        own = _own_mask(robot)
+        foreign = mask[axis] & 0x3F & ~own
         if foreign.any():
-            r = int(np.flatnonzero(axis)[np.flatnonzero(foreign)[0]])
-            raise _err(src, _row_span(src, st.first + r), _foreign_axis(robot, int(mask[axis][np.flatnonzero(foreign)[0]]) & 0x3F & ~own))
+            k = int(np.flatnonzero(foreign)[0])
+            raise _err(src, _row_span(src, st.first + int(np.flatnonzero(axis)[k])), _foreign_axis(robot, int(foreign[k])))
         full_axis = (mask[axis] & own) == own
         if not full_axis.all():
             r = int(np.flatnonzero(axis)[np.flatnonzero(~full_axis)[0]])
@@ -622,6 +622,11 @@ def _circular_angle(src: Program, st: Motion, start: np.ndarray, aux: np.ndarray
     return new_end, new_aux, arc
 
 
+def _own_mask(robot) -> int:
+    """The robot's axis fields as bits (A1 = 1 … A6 = 32), the slots of a motion row's mask."""
+    return sum(1 << (a - 1) for a in robot.axis_numbers)
+
+
 def _own_names(robot) -> str:
     return ", ".join(AXIS_FIELDS[a - 1] for a in robot.axis_numbers)
 
@@ -651,12 +656,12 @@ def _motion_chunk(src, index, st: Motion, state: _State, need_frames, symbols, s
     if is_axis:
         if st.kind.endswith("_REL"):
             raise _err(src, st.span, f"{st.kind} with axis values is not supported: write the axis target")
-        own = [AXIS_FIELDS[a - 1] for a in robot.axis_numbers]
-        foreign = [k for k in AXIS_FIELDS if k in nums and k not in own]
-        if foreign:
-            raise _err(src, st.span, _foreign_axis(robot, sum(1 << AXIS_FIELDS.index(k) for k in foreign)))
+        own = _own_mask(robot)
+        given = sum(1 << i for i, k in enumerate(AXIS_FIELDS) if k in nums)
+        if given & ~own:
+            raise _err(src, st.span, _foreign_axis(robot, given & ~own))
         q = np.array([nums.get(k, np.nan) for k in AXIS_FIELDS])
-        if any(k not in nums for k in own):
+        if given & own != own:
             if state.q is None:
                 raise _err(src, st.span, f"a partial axis target needs the previous joints: write {_own_names(robot)}")
             q = np.where(np.isnan(q), np.degrees(state.q), q)

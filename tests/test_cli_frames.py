@@ -49,6 +49,8 @@ def test_a_frame_is_exactly_six_finite_numbers(text, why) -> None:
 def test_bad_frames_exit_2_on_every_command(capsys, tmp_path) -> None:
     assert main(["fk", *KR6_HOME, "--tool", "0,,250,0,0,0"]) == 2
     assert "field 2 is empty" in capsys.readouterr().err
+    assert main(["ik", "kuka_kr6_r700_sixx", "720", "0", "750", "0", "0", "0", "--tool", ""]) == 2  # never "no tool"
+    assert "got '': 0 values" in capsys.readouterr().err
     src = str(SAMPLES / "gcode" / "demo_part.ngc")
     assert main(["convert", src, "--robot", "kuka_kr210_2", "--base", "1800,0,600", "--tool", "0,0,200,0,-90,0",
                  "-o", str(tmp_path)]) == 2
@@ -63,6 +65,8 @@ def test_convert_takes_frames_as_six_words(tmp_path, capsys) -> None:
     listed = main(["convert", src, "--robot", "kuka_kr210_2", "--base", "1800,0,600,0,0,0", "--tool", "0,0,200,0,-90,0",
                    "-o", str(tmp_path / "b"), "--no-timing"])
     assert words == listed == 0
+    assert "$TOOL = {X 0, Y 0, Z 200, A 0, B -90, C 0}" in (tmp_path / "a" / "demo_part.src").read_text()
+    assert "$BASE = {X 1800, Y 0, Z 600, A 0, B 0, C 0}" in (tmp_path / "a" / "demo_part.src").read_text()
     assert (tmp_path / "a" / "demo_part.src").read_bytes() == (tmp_path / "b" / "demo_part.src").read_bytes()
 
 
@@ -99,6 +103,16 @@ def test_palletizer_programs_use_its_own_axis_names(tmp_path, capsys) -> None:
     good = tmp_path / "pa2.src"
     good.write_text("DEF pa2( )\n$BASE = $NULLFRAME\n$TOOL = $NULLFRAME\nPTP {A1 0, A2 -90, A3 90, A6 0}\nPTP {A1 10, A2 -80, A3 80, A6 5}\nEND\n")
     assert main(["check", str(good), "--robot", "kuka_kr180_r3200_pa"]) == 0
+    capsys.readouterr()
+    # a long program (the bulk scanner's motion rows): the same rule, the same line
+    rows = [f"PTP {{A1 {i % 90}, A2 -90, A3 90, A6 0}}" for i in range(2500)]
+    long_ = tmp_path / "pa3.src"
+    long_.write_text("\n".join(["DEF pa3( )", "$BASE = $NULLFRAME", "$TOOL = $NULLFRAME", *rows, "END"]) + "\n")
+    assert main(["check", str(long_), "--robot", "kuka_kr180_r3200_pa"]) == 0
+    rows[1500] = "PTP {A1 0, A2 -90, A3 90, A5 3, A6 0}"
+    long_.write_text("\n".join(["DEF pa3( )", "$BASE = $NULLFRAME", "$TOOL = $NULLFRAME", *rows, "END"]) + "\n")
+    assert main(["check", str(long_), "--robot", "kuka_kr180_r3200_pa"]) == 2
+    assert "pa3.src:1504:1: error: KUKA KR 180 R3200 PA has no axis A5" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("rid, base, tool", [("abb_irb4600_60_205", "1800,0,600,0,0,0", "0,0,200,0,0,0"),

@@ -41,9 +41,9 @@ def parse_numbers(values: list[str], n: int, what: str) -> np.ndarray:
 
 
 def tool_transform(args: argparse.Namespace) -> np.ndarray | None:
-    if not getattr(args, "tool", None):
-        return None
-    return pose_from_xyzabc(np.array(parse_frame_arg(args.tool, "tool").xyzabc))
+    if getattr(args, "tool", None) is None:
+        return None  # an empty --tool "" is refused by parse_frame_arg, not taken as no tool
+    return pose_from_xyzabc(parse_frame_arg(args.tool, "tool").as_array())
 
 
 def measures(robot: Robot, q: np.ndarray) -> dict:
