@@ -16,6 +16,16 @@ def corpus_dir(kind: str) -> Path:
     return path
 
 
+def corpus_params(kind: str, keep=lambda path: True) -> list:
+    """Parameters of a test over ``../shared/corpus/<kind>`` files (those ``keep`` accepts), or one
+    skipped parameter that says why when the corpus is absent (a fresh clone)."""
+    path = CORPUS / kind
+    if not path.is_dir():
+        why = f"{path} is not here (the shared corpus sits beside the repository only in the workspace)"
+        return [pytest.param(None, id="no-corpus", marks=pytest.mark.skip(reason=why))]
+    return [pytest.param(p, id=p.name[-50:]) for p in sorted(path.iterdir()) if keep(p)]
+
+
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption(
         "--update-golden",

@@ -15,10 +15,8 @@ from postproc.errors import InputError
 from postproc.gcode import Options, fastpath, interpret, parse_file, parse_text
 from postproc.gcode.ir import BadLine, Block, Rows, block_words
 from postproc.gcode.parser import parse_line
-from tests.conftest import CORPUS
+from tests.conftest import corpus_params
 
-GCODE = CORPUS / "gcode"
-FILES = sorted(GCODE.iterdir()) if GCODE.is_dir() else []
 FIELDS = ("line", "motion", "end", "centre", "turns", "plane", "feed", "tool_length")
 
 
@@ -42,7 +40,7 @@ def interpret_or_error(program, options: Options = Options()):
         return exc.render()
 
 
-@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name[-50:])
+@pytest.mark.parametrize("path", corpus_params("gcode"))
 def test_corpus_lines_equal_grammar(path: Path) -> None:
     program = parse_file(path)
     lines = program.text.split("\n")
@@ -56,10 +54,10 @@ def test_corpus_lines_equal_grammar(path: Path) -> None:
         assert block_words(block) == words, f"{path.name}:{line}: {lines[line - 1]!r}"
 
 
-SMALL = [p for p in FILES if p.stat().st_size < 60_000]
+SMALL = corpus_params("gcode", lambda p: p.stat().st_size < 60_000)
 
 
-@pytest.mark.parametrize("path", SMALL, ids=lambda p: p.name[-50:])
+@pytest.mark.parametrize("path", SMALL)
 def test_corpus_interprets_the_same_without_fast_path(path: Path) -> None:
     fast = interpret_or_error(parse_file(path))
     slow = interpret_or_error(parse_file(path, use_fast_path=False))

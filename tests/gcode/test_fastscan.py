@@ -14,11 +14,9 @@ from hypothesis import strategies as st
 from postproc.gcode import fastpath, fastscan
 from postproc.gcode.parser import line_count, parse_text
 from postproc.gcode.source import split_lines
-from tests.conftest import CORPUS
+from tests.conftest import corpus_params
 from tests.gcode.test_fastpath import near_plain_lines
 
-GCODE = CORPUS / "gcode"
-FILES = sorted(GCODE.iterdir()) if GCODE.is_dir() else []
 
 
 def assert_same(text: str) -> None:
@@ -43,7 +41,7 @@ def small_chunks(monkeypatch):
     monkeypatch.setattr(fastscan, "CHUNK_CHARS", 64)
 
 
-@pytest.mark.parametrize("path", [p for p in FILES if p.read_bytes().isascii()], ids=lambda p: p.name[-50:])
+@pytest.mark.parametrize("path", corpus_params("gcode", lambda p: p.read_bytes().isascii()))
 def test_corpus_scans_the_same(path: Path) -> None:
     assert_same(path.read_text(encoding="ascii"))
 
